@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.18)
+project(clutchjudder LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+find_package(Python 3.12 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(pybind11 CONFIG REQUIRED)
+
+# SUNDIALS and Eigen come from the build environment's site-packages (wheels
+# sundials4py and cmeel-eigen), so a fresh machine needs nothing but pip.
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c
+    "import os, sys; print(';'.join(p for d in sys.path for p in (os.path.join(d, 'lib64', 'cmake', 'sundials'), os.path.join(d, 'cmeel.prefix')) if os.path.isdir(p)))"
+  OUTPUT_VARIABLE _dependency_dirs OUTPUT_STRIP_TRAILING_WHITESPACE)
+
+find_package(SUNDIALS 7.9 CONFIG REQUIRED PATHS ${_dependency_dirs})
+list(APPEND CMAKE_PREFIX_PATH ${_dependency_dirs})
+find_package(Eigen3 3.4 CONFIG REQUIRED)
+message(STATUS "SUNDIALS ${SUNDIALS_VERSION} from ${SUNDIALS_DIR}; Eigen ${Eigen3_VERSION}")
+
+# The native core: no Python headers here.
+add_library(clutchjudder_core STATIC
+  cpp/engagement.cpp
+  cpp/sundials_binding_stubs.cpp)
+target_include_directories(clutchjudder_core PUBLIC cpp)
+target_link_libraries(clutchjudder_core PUBLIC
+  Eigen3::Eigen
+  SUNDIALS::cvodes_static
+  SUNDIALS::nvecserial_static
+  SUNDIALS::sunlinsoldense_static
+  SUNDIALS::sunmatrixdense_static
+  SUNDIALS::core_static)
+target_compile_options(clutchjudder_core PRIVATE
+  $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+
+# The Python binding: the only translation unit that includes pybind11.
+pybind11_add_module(_core MODULE cpp/bindings.cpp)
+target_link_libraries(_core PRIVATE clutchjudder_core)
+target_compile_definitions(_core PRIVATE CLUTCHJUDDER_VERSION="${SKBUILD_PROJECT_VERSION}")
+install(TARGETS _core DESTINATION clutchjudder)

@@ -1,0 +1,242 @@
+// Python binding of the native core: the only file that includes pybind11.
+// It converts arrays, releases the GIL around native work and reports failures as
+// data; the Python layer turns them into exceptions and rich results.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engagement.hpp"
+#include "model.hpp"
+
+namespace py = pybind11;
+using namespace clutchjudder;
+
+namespace {
+
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+std::vector<double> to_vector(const Array& a) {
+  return std::vector<double>(a.data(), a.data() + a.size());
+}
+
+template <std::size_t N>
+void fill(std::array<double, N>& dst, const Array& a, const char* name) {
+  if (static_cast<std::size_t>(a.size()) != N)
+    throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(N) + " values");
+  std::copy(a.data(), a.data() + N, dst.begin());
+}
+
+HermiteCurve curve(const Array& x, const Array& y, Extrapolation e, const char* name) {
+  if (x.size() < 2 || x.size() != y.size())
+    throw std::invalid_argument(std::string(name) + ": need >= 2 points of equal length");
+  return make_pchip(to_vector(x), to_vector(y), e);
+}
+
+ModelData make_model(const Array& inertia, const Array& shaft_stiffness, const Array& damping,
+                     const Array& damper_angles, const Array& damper_torques,
+                     const Array& damper_stiffness, const Array& friction_coefficients,
+                     const Array& friction_v, const Array& friction_mu, double mean_radius,
+                     double friction_faces, double torque_cap, double band_speed,
+                     double max_clamp_load, double plate_travel, double cushion_travel,
+                     double release_time, const Array& cushion_x, const Array& cushion_g,
+                     const Array& release_tau, const Array& release_h) {
+  ModelData m;
+  fill(m.inertia, inertia, "inertia");
+  fill(m.shaft_stiffness, shaft_stiffness, "shaft_stiffness");
+  fill(m.damping, damping, "damping");
+  const auto nb = damper_angles.size();
+  if (nb > kMaxDamperBreaks || damper_torques.size() != nb || damper_stiffness.size() != nb + 1)
+    throw std::invalid_argument("damper: need n <= 7 breaks, n torques and n + 1 stiffnesses");
+  m.damper.n_breaks = static_cast<int>(nb);
+  std::copy(damper_angles.data(), damper_angles.data() + nb, m.damper.angle.begin());
+  std::copy(damper_torques.data(), damper_torques.data() + nb, m.damper.torque.begin());
+  std::copy(damper_stiffness.data(), damper_stiffness.data() + nb + 1, m.damper.stiffness.begin());
+  const auto nc = friction_coefficients.size();
+  if (nc > kMaxPolyCoefficients) throw std::invalid_argument("friction: at most 12 coefficients");
+  m.friction.n_coefficients = static_cast<int>(nc);
+  std::copy(friction_coefficients.data(), friction_coefficients.data() + nc,
+            m.friction.coefficients.begin());
+  if (nc == 0) m.friction.table = curve(friction_v, friction_mu, Extrapolation::Linear, "friction table");
+  m.mean_radius = mean_radius;
+  m.friction_faces = friction_faces;
+  m.torque_cap = torque_cap;
+  m.band_speed = band_speed;
+  m.max_clamp_load = max_clamp_load;
+  m.plate_travel = plate_travel;
+  m.cushion_travel = cushion_travel;
+  m.release_time = release_time;
+  m.cushion = curve(cushion_x, cushion_g, Extrapolation::Clamp, "cushion curve");
+  m.release = curve(release_tau, release_h, Extrapolation::Clamp, "release profile");
+  m.finalize();
+  return m;
+}
+
+Mode to_mode(const py::tuple& t) {
+  if (t.size() != 3) throw std::invalid_argument("mode: (friction_region, capped, damper_stage)");
+  Mode m;
+  m.friction = t[0].cast<int>();
+  m.capped = t[1].cast<bool>();
+  m.damper = t[2].cast<int>();
+  return m;
+}
+
+const double* state_ptr(const Array& y) {
+  if (y.size() != kStates) throw std::invalid_argument("state: expected 14 values");
+  return y.data();
+}
+
+Engagement& thread_engagement() {
+  // One CVODE workspace per thread, reused by every call made on that thread.
+  thread_local std::unique_ptr<Engagement> e;
+  if (!e) e = std::make_unique<Engagement>();
+  return *e;
+}
+
+py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_out, double rtol,
+             double atol, long max_steps, long max_events, double max_step) {
+  if (y0_absolute.size() != 2 * kBodies)
+    throw std::invalid_argument("initial state: expected 7 speeds then 7 angles");
+  const State y0 = state_from_absolute(y0_absolute.data(), y0_absolute.data() + kBodies);
+  const int n = static_cast<int>(t_out.size());
+  py::array_t<double> out({std::max(n, 0), static_cast<int>(kColumns)});
+  RunOptions opt;
+  opt.rtol = rtol;
+  opt.atol = atol;
+  opt.max_steps = max_steps;
+  opt.max_events = max_events;
+  opt.max_step = max_step;
+  RunStatus st;
+  {
+    const double* t = t_out.data();
+    double* o = out.mutable_data();
+    py::gil_scoped_release nogil;
+    st = thread_engagement().run(model, y0, opt, t, n, o);
+  }
+  py::array_t<double> events({static_cast<int>(st.events.size()), 3});
+  auto ev = events.mutable_unchecked<2>();
+  for (std::size_t i = 0; i < st.events.size(); ++i) {
+    ev(i, 0) = st.events[i].t;
+    ev(i, 1) = st.events[i].kind;
+    ev(i, 2) = st.events[i].value;
+  }
+  const SolverStats& s = st.stats;
+  py::dict stats;
+  stats["steps"] = s.steps;
+  stats["rhs_evals"] = s.rhs_evals;
+  stats["jacobian_evals"] = s.jac_evals;
+  stats["linear_setups"] = s.lin_setups;
+  stats["error_test_failures"] = s.err_test_fails;
+  stats["nonlinear_iterations"] = s.nonlin_iters;
+  stats["nonlinear_convergence_failures"] = s.nonlin_conv_fails;
+  stats["root_function_evals"] = s.root_evals;
+  stats["restarts"] = s.restarts;
+  stats["last_step"] = s.last_step;
+  py::dict r;
+  r["flag"] = st.flag;
+  r["flag_name"] = st.flag_name;
+  r["message"] = st.message;
+  r["t_reached"] = st.t_reached;
+  r["rows"] = st.rows_filled;
+  r["output"] = out;
+  r["events"] = events;
+  r["stats"] = stats;
+  return r;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, mod) {
+  mod.doc() = "clutchjudder native core: 7-DOF judder model integrated by SUNDIALS CVODES";
+#ifdef CLUTCHJUDDER_VERSION
+  mod.attr("__version__") = CLUTCHJUDDER_VERSION;
+#endif
+  mod.attr("SUNDIALS_VERSION") = sundials_version();
+  py::list cols;
+  for (const char* c : column_names()) cols.append(c);
+  mod.attr("COLUMNS") = cols;
+  py::dict kinds;
+  kinds["lock_up"] = static_cast<int>(EventLockUp);
+  kinds["slip"] = static_cast<int>(EventSlip);
+  kinds["cap_on"] = static_cast<int>(EventCapOn);
+  kinds["cap_off"] = static_cast<int>(EventCapOff);
+  kinds["damper_stage"] = static_cast<int>(EventDamperStage);
+  kinds["contact"] = static_cast<int>(EventContact);
+  kinds["release_end"] = static_cast<int>(EventReleaseEnd);
+  mod.attr("EVENT_KINDS") = kinds;
+
+  py::class_<ModelData>(mod, "Model", "Flattened model data (SI) as the native core uses it.")
+      .def(py::init(&make_model), py::arg("inertia"), py::arg("shaft_stiffness"),
+           py::arg("damping"), py::arg("damper_angles"), py::arg("damper_torques"),
+           py::arg("damper_stiffness"), py::arg("friction_coefficients"), py::arg("friction_v"),
+           py::arg("friction_mu"), py::arg("mean_radius"), py::arg("friction_faces"),
+           py::arg("torque_cap"), py::arg("band_speed"), py::arg("max_clamp_load"),
+           py::arg("plate_travel"), py::arg("cushion_travel"), py::arg("release_time"),
+           py::arg("cushion_x"), py::arg("cushion_g"), py::arg("release_tau"),
+           py::arg("release_h"))
+      .def_readonly("contact_time", &ModelData::contact_time)
+      .def("clamp_load",
+           [](const ModelData& m, double t) {
+             double fn, dfn;
+             clamp_load(m, t, fn, dfn);
+             return py::make_tuple(fn, dfn);
+           })
+      .def("mu",
+           [](const ModelData& m, double v) {
+             double mu, d;
+             m.friction.eval(v, mu, d);
+             return py::make_tuple(mu, d);
+           })
+      .def("friction",
+           [](const ModelData& m, const py::tuple& mode, double w, double fn) {
+             const FrictionState f = friction_torque(m, to_mode(mode), w, fn);
+             return py::make_tuple(f.torque, f.dtorque, f.mu, f.capacity);
+           })
+      .def("damper_torque",
+           [](const ModelData& m, double twist) {
+             return m.damper.torque_in(m.damper.stage_of(twist), twist);
+           })
+      .def("rhs",
+           [](const ModelData& m, double t, const Array& y, const py::tuple& mode) {
+             py::array_t<double> dy(kStates);
+             rhs(m, to_mode(mode), t, state_ptr(y), dy.mutable_data());
+             return dy;
+           })
+      .def("jacobian",
+           [](const ModelData& m, double t, const Array& y, const py::tuple& mode) {
+             Jacobian J;
+             jacobian(m, to_mode(mode), t, state_ptr(y), J);
+             py::array_t<double> out({kStates, kStates});
+             auto o = out.mutable_unchecked<2>();
+             for (int i = 0; i < kStates; ++i)
+               for (int j = 0; j < kStates; ++j) o(i, j) = J(i, j);
+             return out;
+           })
+      .def("roots",
+           [](const ModelData& m, double t, const Array& y) {
+             py::array_t<double> g(root_count(m));
+             roots(m, t, state_ptr(y), g.mutable_data());
+             return g;
+           })
+      .def("mode_at", [](const ModelData& m, double t, const Array& y) {
+        const Mode md = mode_at(m, t, state_ptr(y));
+        return py::make_tuple(md.friction, md.capped, md.damper);
+      });
+
+  mod.def("state_from_absolute", [](const Array& y) {
+    if (y.size() != 2 * kBodies) throw std::invalid_argument("expected 7 speeds then 7 angles");
+    const State s = state_from_absolute(y.data(), y.data() + kBodies);
+    return py::array_t<double>(kStates, s.data());
+  });
+  mod.def("pchip_slopes", [](const Array& x, const Array& y) {
+    const auto m = pchip_slopes(to_vector(x), to_vector(y));
+    return py::array_t<double>(m.size(), m.data());
+  });
+  mod.def("run", &run, py::arg("model"), py::arg("y0"), py::arg("t_out"), py::arg("rtol"),
+          py::arg("atol"), py::arg("max_steps"), py::arg("max_events"), py::arg("max_step"),
+          "Integrate one engagement; returns a dict with the output rows, events, stats and "
+          "the CVODE flag. Releases the GIL.");
+}

@@ -1,0 +1,373 @@
+#include "engagement.hpp"
+
+#include <cvodes/cvodes.h>
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_context.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <stdexcept>
+#include <type_traits>
+
+namespace clutchjudder {
+
+const std::array<const char*, kColumns>& column_names() {
+  static const std::array<const char*, kColumns> names = {
+      "time",
+      "speed_flywheel", "speed_disc", "speed_hub", "speed_gearbox",
+      "speed_differential", "speed_wheels", "speed_vehicle",
+      "angle_flywheel", "angle_disc", "angle_hub", "angle_gearbox",
+      "angle_differential", "angle_wheels", "angle_vehicle",
+      "twist_damper", "twist_input_shaft", "twist_propeller_shaft",
+      "twist_half_shafts", "twist_tyres",
+      "clamp_load", "friction_torque", "mu", "friction_region", "capped", "damper_stage",
+      "torque_damper", "torque_input_shaft", "torque_propeller_shaft",
+      "torque_half_shafts", "torque_tyres",
+      "energy_clutch", "energy_damping"};
+  return names;
+}
+
+const char* sundials_version() { return SUNDIALS_VERSION; }
+
+State state_from_absolute(const double* speeds, const double* angles) {
+  State y;
+  for (int b = 0; b < kBodies; ++b) y[b] = speeds[b];
+  y[7] = angles[0];
+  y[8] = angles[1];
+  for (int j = 0; j < kTwists; ++j) y[9 + j] = angles[j + 1] - angles[j + 2];
+  return y;
+}
+
+namespace {
+
+struct UserData {
+  const ModelData* model = nullptr;
+  Mode mode;
+};
+
+int rhs_cb(sunrealtype t, N_Vector y, N_Vector ydot, void* data) {
+  const auto* u = static_cast<const UserData*>(data);
+  double* dy = N_VGetArrayPointer(ydot);
+  rhs(*u->model, u->mode, t, N_VGetArrayPointer(y), dy);
+  for (int i = 0; i < kStates; ++i)
+    if (!std::isfinite(dy[i])) return 1;  // recoverable: CVODE retries with a smaller step
+  return 0;
+}
+
+int jac_cb(sunrealtype t, N_Vector y, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector,
+           N_Vector) {
+  const auto* u = static_cast<const UserData*>(data);
+  // SUNDIALS dense matrices are column-major with leading dimension = rows, as Eigen's.
+  Eigen::Map<Jacobian> Jm(SUNDenseMatrix_Data(J));
+  jacobian(*u->model, u->mode, t, N_VGetArrayPointer(y), Jm);
+  return 0;
+}
+
+// Power dissipated in the clutch and in the viscous dampers [W].
+void dissipation(const ModelData& m, const Mode& mode, double t, const double* y, double* p) {
+  double fn, dfn;
+  clamp_load(m, t, fn, dfn);
+  const double w = y[0] - y[1];
+  p[0] = friction_torque(m, mode, w, fn).torque * w;
+  p[1] = 0.0;
+  for (int j = 0; j < kTwists; ++j) {
+    const double dw = y[j + 1] - y[j + 2];
+    p[1] += m.damping[j] * dw * dw;
+  }
+}
+
+int quad_cb(sunrealtype t, N_Vector y, N_Vector qdot, void* data) {
+  const auto* u = static_cast<const UserData*>(data);
+  dissipation(*u->model, u->mode, t, N_VGetArrayPointer(y), N_VGetArrayPointer(qdot));
+  return 0;
+}
+
+int roots_cb(sunrealtype t, N_Vector y, sunrealtype* g, void* data) {
+  const auto* u = static_cast<const UserData*>(data);
+  roots(*u->model, t, N_VGetArrayPointer(y), g);
+  return 0;
+}
+
+void observe(const ModelData& m, const Mode& mode, double t, const double* y, const double* q,
+             double* row) {
+  row[ColTime] = t;
+  for (int b = 0; b < kBodies; ++b) row[ColSpeed0 + b] = y[b];
+  row[ColAngle0] = y[7];
+  row[ColAngle0 + 1] = y[8];
+  for (int j = 0; j < kTwists; ++j) {
+    row[ColAngle0 + 2 + j] = row[ColAngle0 + 1 + j] - y[9 + j];
+    row[ColTwist0 + j] = y[9 + j];
+  }
+  double fn, dfn;
+  clamp_load(m, t, fn, dfn);
+  const FrictionState f = friction_torque(m, mode, y[0] - y[1], fn);
+  row[ColClampLoad] = fn;
+  row[ColFrictionTorque] = f.torque;
+  row[ColMu] = f.mu;
+  row[ColFrictionRegion] = mode.friction;
+  row[ColCapped] = mode.capped ? 1.0 : 0.0;
+  row[ColDamperStage] = mode.damper;
+  const Torques T = shaft_torques(m, mode, y);
+  for (int j = 0; j < kTwists; ++j) row[ColTorque0 + j] = T.torque[j];
+  row[ColClutchEnergy] = q[0];
+  row[ColDampingEnergy] = q[1];
+}
+
+// The driven chain moves as one rigid body with every spring unloaded, so with no
+// clamp load nothing but the free-running flywheel changes: the solution is exact.
+bool quiescent(const ModelData& m, const State& y) {
+  Mode mode;
+  mode.damper = m.damper.stage_of(y[9]);
+  const Torques T = shaft_torques(m, mode, y.data());
+  for (int j = 0; j < kTwists; ++j)
+    if (T.torque[j] != 0.0) return false;
+  for (int b = 2; b < kBodies; ++b)
+    if (y[b] != y[1]) return false;
+  return true;
+}
+
+std::string flag_name(int flag) {
+  if (flag == kTooManyEvents) return "TOO_MANY_EVENTS";
+  if (flag == kBadInput) return "BAD_INPUT";
+  char* name = CVodeGetReturnFlagName(flag);  // malloc'd by SUNDIALS
+  std::string s = name ? name : "UNKNOWN";
+  std::free(name);
+  return s;
+}
+
+struct ContextDeleter { void operator()(SUNContext c) const { SUNContext_Free(&c); } };
+struct VectorDeleter { void operator()(N_Vector v) const { N_VDestroy(v); } };
+struct MatrixDeleter { void operator()(SUNMatrix A) const { SUNMatDestroy(A); } };
+struct SolverDeleter { void operator()(SUNLinearSolver s) const { SUNLinSolFree(s); } };
+struct CvodeDeleter { void operator()(void* mem) const { CVodeFree(&mem); } };
+
+void error_handler(int, const char* func, const char*, const char* msg, SUNErrCode, void* data,
+                   SUNContext) {
+  auto* last = static_cast<std::string*>(data);
+  *last = std::string(func ? func : "") + ": " + (msg ? msg : "");
+}
+
+}  // namespace
+
+struct Engagement::Impl {
+  std::string last_message;
+  std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter> ctx;
+  std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y, q;
+  std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter> A;
+  std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, SolverDeleter> LS;
+  std::unique_ptr<void, CvodeDeleter> mem;
+  UserData ud;
+  int n_roots = -1;
+  std::array<int, kFixedRoots + kMaxDamperBreaks> root_info{};
+
+  Impl() {
+    SUNContext c = nullptr;
+    if (SUNContext_Create(SUN_COMM_NULL, &c) != 0 || !c) throw std::runtime_error("SUNContext_Create failed");
+    ctx.reset(c);
+    // Keep CVODE's messages for the exception instead of printing them on stderr.
+    SUNContext_ClearErrHandlers(c);
+    SUNContext_PushErrHandler(c, error_handler, &last_message);
+    y.reset(N_VNew_Serial(kStates, c));
+    q.reset(N_VNew_Serial(2, c));
+    A.reset(SUNDenseMatrix(kStates, kStates, c));
+    LS.reset(SUNLinSol_Dense(y.get(), A.get(), c));
+    mem.reset(CVodeCreate(CV_BDF, c));
+    if (!y || !q || !A || !LS || !mem) throw std::runtime_error("SUNDIALS allocation failed");
+    N_VConst(0.0, y.get());
+    N_VConst(0.0, q.get());
+    int flag = CVodeInit(mem.get(), rhs_cb, 0.0, y.get());
+    if (flag == 0) flag = CVodeQuadInit(mem.get(), quad_cb, q.get());
+    if (flag == 0) flag = CVodeSetLinearSolver(mem.get(), LS.get(), A.get());
+    if (flag == 0) flag = CVodeSetJacFn(mem.get(), jac_cb);
+    if (flag == 0) flag = CVodeSetUserData(mem.get(), &ud);
+    if (flag == 0) flag = CVodeSetNoInactiveRootWarn(mem.get());
+    if (flag != 0) throw std::runtime_error("CVODE set-up failed: " + flag_name(flag));
+  }
+
+  // Counters since the last (re)initialisation, added to the run's totals.
+  void collect(SolverStats& s) {
+    void* m = mem.get();
+    long v = 0;
+    CVodeGetNumSteps(m, &v); s.steps += v;
+    CVodeGetNumRhsEvals(m, &v); s.rhs_evals += v;
+    CVodeGetNumJacEvals(m, &v); s.jac_evals += v;
+    CVodeGetNumLinSolvSetups(m, &v); s.lin_setups += v;
+    CVodeGetNumErrTestFails(m, &v); s.err_test_fails += v;
+    CVodeGetNumNonlinSolvIters(m, &v); s.nonlin_iters += v;
+    CVodeGetNumNonlinSolvConvFails(m, &v); s.nonlin_conv_fails += v;
+    CVodeGetNumGEvals(m, &v); s.root_evals += v;
+    double h = 0.0;
+    CVodeGetLastStep(m, &h);
+    if (h > 0) s.last_step = h;
+  }
+
+  int restart(double t) {
+    int flag = CVodeReInit(mem.get(), t, y.get());
+    if (flag == 0) flag = CVodeQuadReInit(mem.get(), q.get());
+    return flag;
+  }
+};
+
+Engagement::Engagement() : impl_(std::make_unique<Impl>()) {}
+Engagement::~Engagement() = default;
+
+RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOptions& opt,
+                          const double* t_out, int n_out, double* out) {
+  RunStatus st;
+  Impl& I = *impl_;
+  I.last_message.clear();
+  int row = 0;
+  auto fail = [&](int flag, double t) {
+    st.flag = flag;
+    st.flag_name = flag_name(flag);
+    st.message = I.last_message;
+    st.t_reached = t;
+    st.rows_filled = row;
+    return st;
+  };
+  if (n_out < 1) return fail(kBadInput, 0.0);
+  for (int k = 1; k < n_out; ++k)
+    if (!(t_out[k] > t_out[k - 1])) return fail(kBadInput, t_out[0]);
+
+  I.ud.model = &model;
+  double t = t_out[0];
+  const double t_final = t_out[n_out - 1];
+  State y = y0;
+  double q[2] = {0.0, 0.0};
+  auto write_rows_until = [&](double t_now, const Mode& mode) {
+    while (row < n_out && t_out[row] <= t_now) {
+      observe(model, mode, t_out[row], y.data(), q, out + static_cast<long>(row) * kColumns);
+      ++row;
+    }
+  };
+
+  // Phase 1, before cushion contact (F_n = 0): exact when the driven chain is at rest
+  // relative to itself, which is the paper's case (MODEL.md 5).
+  if (t < model.contact_time && quiescent(model, y)) {
+    const double t_end = std::min(model.contact_time, t_final);
+    const Mode mode = mode_at(model, t, y.data());
+    const double th0 = y[7], th1 = y[8], t0 = t;
+    while (row < n_out && t_out[row] <= t_end) {
+      y[7] = th0 + y[0] * (t_out[row] - t0);
+      y[8] = th1 + y[1] * (t_out[row] - t0);
+      observe(model, mode, t_out[row], y.data(), q, out + static_cast<long>(row) * kColumns);
+      ++row;
+    }
+    y[7] = th0 + y[0] * (t_end - t0);
+    y[8] = th1 + y[1] * (t_end - t0);
+    t = t_end;
+  }
+  if (row == n_out) {
+    st.t_reached = t;
+    st.rows_filled = row;
+    return st;
+  }
+
+  // Phase 2: CVODE from t, restarted at every switch.
+  std::copy(y.data(), y.data() + kStates, N_VGetArrayPointer(I.y.get()));
+  N_VGetArrayPointer(I.q.get())[0] = q[0];
+  N_VGetArrayPointer(I.q.get())[1] = q[1];
+  I.ud.mode = mode_at(model, t, y.data());
+  void* mem = I.mem.get();
+  const int n_roots = root_count(model);
+  int flag = I.restart(t);
+  if (flag == 0 && n_roots != I.n_roots) {
+    flag = CVodeRootInit(mem, n_roots, roots_cb);
+    I.n_roots = n_roots;
+  }
+  if (flag == 0) flag = CVodeSStolerances(mem, opt.rtol, opt.atol);
+  if (flag == 0) flag = CVodeQuadSStolerances(mem, opt.rtol, opt.atol);
+  if (flag == 0) flag = CVodeSetQuadErrCon(mem, SUNFALSE);
+  if (flag == 0) flag = CVodeSetMaxStep(mem, opt.max_step > 0 ? opt.max_step : 0.0);
+  if (flag != 0) return fail(flag, t);
+
+  // Times where the clamp load changes its law: cushion contact and end of release.
+  std::array<double, 2> stops = {model.contact_time, model.release_time};
+  std::array<int, 2> stop_kind = {EventContact, EventReleaseEnd};
+  int next_stop = 0;
+  while (next_stop < 2 && stops[next_stop] <= t) ++next_stop;
+  if (model.contact_time == t) st.events.push_back({t, EventContact, 0});
+
+  double* yv = N_VGetArrayPointer(I.y.get());
+  double* qv = N_VGetArrayPointer(I.q.get());
+  SolverStats& stats = st.stats;
+  while (true) {
+    std::copy(yv, yv + kStates, y.data());
+    q[0] = qv[0];
+    q[1] = qv[1];
+    write_rows_until(t, I.ud.mode);
+    if (row == n_out) break;
+
+    const double t_stop = next_stop < 2 ? std::min(stops[next_stop], t_final) : t_final;
+    CVodeSetStopTime(mem, t_stop);
+    const long budget = opt.max_steps - stats.steps;
+    CVodeSetMaxNumSteps(mem, std::max(1L, budget));
+    double t_ret = t;
+    flag = CVode(mem, t_out[row], I.y.get(), &t_ret, CV_NORMAL);
+    if (flag < 0) {
+      I.collect(stats);
+      // Keep what was reached: rows up to the failure hold the solution so far.
+      std::copy(yv, yv + kStates, y.data());
+      return fail(flag, t_ret);
+    }
+    t = t_ret;
+    if (flag == CV_SUCCESS) {
+      CVodeGetQuad(mem, &t_ret, I.q.get());
+      continue;
+    }
+    CVodeGetQuad(mem, &t_ret, I.q.get());
+    bool switched = false;
+    if (flag == CV_TSTOP_RETURN) {
+      if (next_stop < 2 && t >= stops[next_stop]) {
+        st.events.push_back({t, stop_kind[next_stop], 0});
+        ++next_stop;
+        switched = true;
+      }
+    } else if (flag == CV_ROOT_RETURN) {
+      CVodeGetRootInfo(mem, I.root_info.data());
+      Mode& mode = I.ud.mode;
+      for (int i = 0; i < n_roots; ++i) {
+        const int dir = I.root_info[i];
+        if (dir == 0) continue;
+        if (i == 0 || i == 1) {
+          const bool into_band = (i == 0) == (dir < 0);
+          const int region = into_band ? Band : (i == 0 ? SlipPositive : SlipNegative);
+          if (region == mode.friction) continue;
+          mode.friction = region;
+          st.events.push_back({t, into_band ? EventLockUp : EventSlip, region});
+        } else if (i == 2) {
+          if ((dir > 0) == mode.capped) continue;
+          mode.capped = dir > 0;
+          st.events.push_back({t, mode.capped ? EventCapOn : EventCapOff, 0});
+        } else {
+          const int stage = (i - kFixedRoots) + (dir > 0 ? 1 : 0);
+          if (stage == mode.damper) continue;
+          mode.damper = stage;
+          st.events.push_back({t, EventDamperStage, stage});
+        }
+        switched = true;
+      }
+      if (static_cast<long>(st.events.size()) > opt.max_events) {
+        I.collect(stats);
+        std::copy(yv, yv + kStates, y.data());
+        return fail(kTooManyEvents, t);
+      }
+    }
+    if (switched || flag == CV_ROOT_RETURN) {
+      I.collect(stats);
+      ++stats.restarts;
+      flag = I.restart(t);
+      if (flag != 0) return fail(flag, t);
+    }
+  }
+  I.collect(stats);
+  st.t_reached = t;
+  st.rows_filled = row;
+  return st;
+}
+
+}  // namespace clutchjudder

@@ -1,0 +1,105 @@
+// One clutch engagement integrated by CVODES (BDF, Newton, dense direct solver with
+// the analytic Jacobian), with the model's switching surfaces located as roots and
+// the integrator restarted at each one, so no step straddles a kink (MODEL.md 6).
+//
+// An Engagement owns its SUNDIALS objects (RAII) and can be run again and again
+// with other parameters: one instance per thread, reused between samples.
+#pragma once
+
+#include <array>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "model.hpp"
+
+namespace clutchjudder {
+
+// Columns of one output row, in order.
+enum Column : int {
+  ColTime = 0,
+  ColSpeed0 = 1,            // w0..w6 [rad/s]
+  ColAngle0 = 8,            // theta0..theta6 [rad]
+  ColTwist0 = 15,           // damper, input shaft, propshaft, half-shafts, tyres [rad]
+  ColClampLoad = 20,        // F_n [N]
+  ColFrictionTorque = 21,   // M_f on the disc [N m]
+  ColMu = 22,               // coefficient of friction in use
+  ColFrictionRegion = 23,   // -1 slip negative, 0 Karnopp band, +1 slip positive
+  ColCapped = 24,           // 1 while M_f is capped by M_e
+  ColDamperStage = 25,      // damper stage index
+  ColTorque0 = 26,          // T12..T56 [N m]
+  ColClutchEnergy = 31,     // integral of M_f (w0 - w1) dt [J]
+  ColDampingEnergy = 32,    // integral of sum c (dw)^2 dt [J]
+  kColumns = 33
+};
+
+const std::array<const char*, kColumns>& column_names();
+
+// Version string of the SUNDIALS the core was built with.
+const char* sundials_version();
+
+enum EventKind : int {
+  EventLockUp = 0,       // entered the Karnopp band (|w| < w0)
+  EventSlip = 1,         // left the band; value = new friction region
+  EventCapOn = 2,        // friction torque reached M_e
+  EventCapOff = 3,
+  EventDamperStage = 4,  // value = new damper stage
+  EventContact = 5,      // cushion contact: clamp load starts
+  EventReleaseEnd = 6,   // pedal fully released: clamp load constant
+};
+
+struct Event {
+  double t;
+  int kind;
+  int value;
+};
+
+struct SolverStats {
+  long steps = 0, rhs_evals = 0, jac_evals = 0, lin_setups = 0, err_test_fails = 0;
+  long nonlin_iters = 0, nonlin_conv_fails = 0, root_evals = 0, restarts = 0;
+  double last_step = 0.0;
+};
+
+struct RunOptions {
+  double rtol = 1e-6;
+  double atol = 1e-8;
+  long max_steps = 1000000;   // over the whole run
+  long max_events = 100000;   // guards against chattering between modes
+  double max_step = 0.0;      // 0: no limit [s]
+};
+
+// Failure codes of our own, beside CVODE's negative flags.
+constexpr int kTooManyEvents = -1001;
+constexpr int kBadInput = -1002;
+
+struct RunStatus {
+  int flag = 0;             // 0 on success, else a CVODE flag (< 0) or one of ours
+  std::string flag_name = "CV_SUCCESS";
+  std::string message;      // CVODE's own error text where it gave one
+  double t_reached = 0.0;
+  int rows_filled = 0;
+  SolverStats stats;
+  std::vector<Event> events;
+};
+
+class Engagement {
+ public:
+  Engagement();
+  ~Engagement();
+  Engagement(const Engagement&) = delete;
+  Engagement& operator=(const Engagement&) = delete;
+
+  // Integrate from t_out[0] with state y0 (layout of model.hpp) and write one row of
+  // kColumns per output time into out (row-major, n_out x kColumns).
+  RunStatus run(const ModelData& model, const State& y0, const RunOptions& options,
+                const double* t_out, int n_out, double* out);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Convert the absolute-angle state [w0..w6, th0..th6] to the integrated layout.
+State state_from_absolute(const double* speeds, const double* angles);
+
+}  // namespace clutchjudder

@@ -1,0 +1,285 @@
+// The 7-DOF torsional judder model of Centea, Rahnejat & Menday (2001), as
+// specified in shared/spec/MODEL.md.  Pure physics: no solver, no Python.
+//
+// Bodies (all referred to the gearbox input shaft, MODEL.md 1):
+//   0 flywheel, 1 disc, 2 hub, 3 gearbox, 4 differential, 5 wheels, 6 vehicle.
+//
+// State vector (14, SI):
+//   y[0..6]   body speeds w0..w6                               [rad/s]
+//   y[7]      flywheel angle theta0                            [rad]
+//   y[8]      disc angle theta1                                [rad]
+//   y[9..13]  twists  th1-th2 (damper), th2-th3 (input shaft), th3-th4 (propshaft),
+//             th4-th5 (half-shafts), th5-th6 (tyres)           [rad]
+// Twists rather than absolute angles are integrated so that the error test acts on
+// the quantities the spring torques depend on (a 1e-6 relative error on a 500 rad
+// flywheel angle would otherwise swamp a 6e-3 rad shaft twist).
+//
+// Every non-smooth function of the model is written per "mode" (friction region,
+// torque cap, damper stage) and extended smoothly beyond its region, so that the
+// integrator sees a smooth right-hand side between switching events, which the
+// driver locates as roots (MODEL.md 6).
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cmath>
+#include <vector>
+
+#include "hermite.hpp"
+
+namespace clutchjudder {
+
+constexpr int kBodies = 7;
+constexpr int kStates = 14;
+constexpr int kTwists = 5;
+constexpr int kMaxDamperBreaks = 7;
+constexpr int kMaxPolyCoefficients = 12;
+
+using State = Eigen::Matrix<double, kStates, 1>;
+using Jacobian = Eigen::Matrix<double, kStates, kStates>;
+
+// Where the friction interface is (MODEL.md 3, Eqs. 6-7).
+enum FrictionRegion : int { SlipNegative = -1, Band = 0, SlipPositive = 1 };
+
+struct Mode {
+  int friction = SlipPositive;  // FrictionRegion
+  bool capped = false;          // friction torque limited by the engine torque M_e
+  int damper = 0;               // damper stage index, 0 .. n_breaks
+};
+
+// mu(v) of a lining: polynomial in v (ascending powers) or tabulated (PCHIP).
+struct FrictionLaw {
+  int n_coefficients = 0;  // > 0: polynomial; 0: table
+  std::array<double, kMaxPolyCoefficients> coefficients{};  // a0 + a1 v + a2 v^2 ...
+  HermiteCurve table;  // mu against v [m/s], linear beyond the measured range
+
+  void eval(double v, double& mu, double& dmu_dv) const {
+    if (n_coefficients > 0) {
+      mu = coefficients[n_coefficients - 1];
+      dmu_dv = 0.0;
+      for (int k = n_coefficients - 2; k >= 0; --k) {  // Horner, value and slope together
+        dmu_dv = dmu_dv * v + mu;
+        mu = mu * v + coefficients[k];
+      }
+    } else {
+      table.eval(v, mu, dmu_dv);
+    }
+  }
+};
+
+// Piecewise-linear damper spring (MODEL.md 2, Eq. 5): breakpoints sorted ascending
+// (0 is one of them), torques at them, one stiffness per stage.
+struct DamperCurve {
+  int n_breaks = 0;
+  std::array<double, kMaxDamperBreaks> angle{};               // [rad]
+  std::array<double, kMaxDamperBreaks> torque{};              // [N m] at each angle
+  std::array<double, kMaxDamperBreaks + 1> stiffness{};       // [N m/rad] per stage
+
+  int stage_of(double twist) const {
+    int s = 0;
+    while (s < n_breaks && twist > angle[s]) ++s;
+    return s;
+  }
+  // Torque in a given stage, extended linearly beyond it.
+  double torque_in(int stage, double twist) const {
+    const int anchor = stage > 0 ? stage - 1 : 0;
+    return torque[anchor] + stiffness[stage] * (twist - angle[anchor]);
+  }
+};
+
+struct ModelData {
+  std::array<double, kBodies> inertia{};        // reduced inertias J0..J6 [kg m^2]
+  std::array<double, 4> shaft_stiffness{};      // k23, k34, k45, k56 [N m/rad]
+  std::array<double, kTwists> damping{};        // c12 (damper), c23, c34, c45, c56 [N m s/rad]
+  DamperCurve damper;
+
+  FrictionLaw friction;
+  double mean_radius = 0.1;       // R [m]
+  double friction_faces = 2.0;    // number of rubbing faces
+  double torque_cap = 200.0;      // M_e [N m]
+  double band_speed = 0.1;        // omega0, Karnopp band half-width [rad/s]
+
+  // Clamp load F_n(t) = F_max g(u), u = (travel(t) - contact travel) / cushion travel.
+  double max_clamp_load = 6000.0;  // F_max [N]
+  double plate_travel = 4.5e-3;    // total pressure-plate travel [m]
+  double cushion_travel = 0.7e-3;  // travel over which the cushion is compressed [m]
+  double release_time = 5.0;       // pedal release duration [s]
+  HermiteCurve cushion;            // g: load fraction against compression fraction
+  HermiteCurve release;            // h: travel fraction against time fraction
+
+  // Derived at set-up (finalize()).
+  double contact_time = 0.0;  // first t with travel(t) = plate_travel - cushion_travel [s]
+
+  void finalize();
+};
+
+// Clamp load and its time derivative [N, N/s].
+inline void clamp_load(const ModelData& m, double t, double& fn, double& dfn_dt) {
+  fn = 0.0;
+  dfn_dt = 0.0;
+  if (t <= m.contact_time) return;
+  const double tau = t / m.release_time;
+  double h, dh;
+  m.release.eval(tau, h, dh);
+  const double u = (m.plate_travel * h - (m.plate_travel - m.cushion_travel)) / m.cushion_travel;
+  if (u <= 0.0) return;
+  double g, dg;
+  m.cushion.eval(u, g, dg);
+  fn = m.max_clamp_load * g;
+  dfn_dt = m.max_clamp_load * dg * (m.plate_travel * dh / m.release_time) / m.cushion_travel;
+}
+
+inline void ModelData::finalize() {
+  // Contact: first time at which the plate travel reaches the cushion; bisection on the
+  // monotone release profile.
+  const double target = (plate_travel - cushion_travel) / plate_travel;
+  double lo = 0.0, hi = 1.0;
+  if (release(0.0) >= target) {
+    contact_time = 0.0;
+    return;
+  }
+  for (int it = 0; it < 200 && hi - lo > 1e-16; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    if (release(mid) >= target) hi = mid; else lo = mid;
+  }
+  contact_time = hi * release_time;
+}
+
+// Friction torque transmitted to the disc (on the flywheel with opposite sign)
+// and its derivative with respect to the slip speed w = w0 - w1 (Eqs. 6-7).
+struct FrictionState {
+  double torque;     // M_f [N m]
+  double dtorque;    // dM_f/dw [N m s/rad]
+  double mu;         // coefficient of friction in use
+  double capacity;   // faces R mu(R max(|w|, w0)) F_n [N m], before the cap
+};
+
+inline FrictionState friction_torque(const ModelData& m, const Mode& mode, double w, double fn) {
+  FrictionState f{};
+  const double R = m.mean_radius;
+  const double gain = m.friction_faces * R * fn;
+  double mu, dmu;
+  if (mode.friction == Band) {
+    m.friction.eval(R * m.band_speed, mu, dmu);
+    f.mu = mu;
+    f.capacity = gain * mu;
+    const double edge = mode.capped ? m.torque_cap : f.capacity;
+    const double s = edge / m.band_speed;  // Eq. 7
+    f.torque = s * w;
+    f.dtorque = s;
+    return f;
+  }
+  const double sign = mode.friction == SlipPositive ? 1.0 : -1.0;
+  const double v = R * sign * w;  // slip speed at the mean radius, >0 inside the region
+  m.friction.eval(v, mu, dmu);
+  f.mu = mu;
+  f.capacity = gain * mu;
+  if (mode.capped) {
+    f.torque = sign * m.torque_cap;
+    f.dtorque = 0.0;
+  } else {
+    f.torque = sign * f.capacity;
+    f.dtorque = gain * dmu * R;
+  }
+  return f;
+}
+
+// Spring-damper torques T12..T56 and their stiffnesses [N m, N m/rad].
+struct Torques {
+  std::array<double, kTwists> torque;
+  std::array<double, kTwists> stiffness;
+};
+
+inline Torques shaft_torques(const ModelData& m, const Mode& mode, const double* y) {
+  Torques T;
+  const double* w = y;
+  const double* twist = y + 9;
+  T.stiffness[0] = m.damper.stiffness[mode.damper];
+  T.torque[0] = m.damper.torque_in(mode.damper, twist[0]);
+  for (int j = 1; j < kTwists; ++j) {
+    T.stiffness[j] = m.shaft_stiffness[j - 1];
+    T.torque[j] = T.stiffness[j] * twist[j];
+  }
+  for (int j = 0; j < kTwists; ++j) T.torque[j] += m.damping[j] * (w[j + 1] - w[j + 2]);
+  return T;
+}
+
+// Equations of motion (MODEL.md 6).
+inline void rhs(const ModelData& m, const Mode& mode, double t, const double* y, double* dy) {
+  double fn, dfn;
+  clamp_load(m, t, fn, dfn);
+  const FrictionState f = friction_torque(m, mode, y[0] - y[1], fn);
+  const Torques T = shaft_torques(m, mode, y);
+  dy[0] = -f.torque / m.inertia[0];
+  dy[1] = (f.torque - T.torque[0]) / m.inertia[1];
+  for (int b = 2; b < kBodies - 1; ++b) dy[b] = (T.torque[b - 2] - T.torque[b - 1]) / m.inertia[b];
+  dy[6] = T.torque[4] / m.inertia[6];
+  dy[7] = y[0];
+  dy[8] = y[1];
+  for (int j = 0; j < kTwists; ++j) dy[9 + j] = y[j + 1] - y[j + 2];
+}
+
+// Analytic Jacobian d(rhs)/dy for the same mode.
+template <class Matrix>  // Jacobian, or a Map onto SUNDIALS' dense storage
+inline void jacobian(const ModelData& m, const Mode& mode, double t, const double* y, Matrix& J) {
+  double fn, dfn;
+  clamp_load(m, t, fn, dfn);
+  const FrictionState f = friction_torque(m, mode, y[0] - y[1], fn);
+  const Torques T = shaft_torques(m, mode, y);
+  J.setZero();
+  // Friction couples w0 and w1 through dM_f/dw, w = w0 - w1.
+  J(0, 0) = -f.dtorque / m.inertia[0];
+  J(0, 1) = f.dtorque / m.inertia[0];
+  J(1, 0) = f.dtorque / m.inertia[1];
+  J(1, 1) = -f.dtorque / m.inertia[1];
+  // Compliance j joins bodies a = j+1 and b = j+2: torque T_j acts +on b, -on a.
+  for (int j = 0; j < kTwists; ++j) {
+    const int a = j + 1, b = j + 2, col = 9 + j;
+    const double k = T.stiffness[j], c = m.damping[j];
+    J(a, col) -= k / m.inertia[a];
+    J(b, col) += k / m.inertia[b];
+    J(a, a) -= c / m.inertia[a];
+    J(a, b) += c / m.inertia[a];
+    J(b, a) += c / m.inertia[b];
+    J(b, b) -= c / m.inertia[b];
+    J(col, a) = 1.0;
+    J(col, b) = -1.0;
+  }
+  J(7, 0) = 1.0;
+  J(8, 1) = 1.0;
+}
+
+// Switching surfaces, all continuous functions of (t, y) independent of the mode:
+//   g0 = w - w0 (leave/enter the band on the positive side)
+//   g1 = w + w0 (the same on the negative side)
+//   g2 = faces R mu(R max(|w|, w0)) F_n - M_e (torque cap)
+//   g3.. = damper twist - break angle, for each break where the stiffness changes.
+constexpr int kFixedRoots = 3;
+
+inline int root_count(const ModelData& m) { return kFixedRoots + m.damper.n_breaks; }
+
+inline void roots(const ModelData& m, double t, const double* y, double* g) {
+  const double w = y[0] - y[1];
+  double fn, dfn;
+  clamp_load(m, t, fn, dfn);
+  double mu, dmu;
+  m.friction.eval(m.mean_radius * std::fmax(std::fabs(w), m.band_speed), mu, dmu);
+  g[0] = w - m.band_speed;
+  g[1] = w + m.band_speed;
+  // Before contact there is no load: keep g2 strictly negative so no cap event fires.
+  g[2] = fn > 0.0 ? m.friction_faces * m.mean_radius * mu * fn - m.torque_cap : -m.torque_cap;
+  for (int k = 0; k < m.damper.n_breaks; ++k) g[kFixedRoots + k] = y[9] - m.damper.angle[k];
+}
+
+// The mode that holds strictly inside the regions at (t, y).
+inline Mode mode_at(const ModelData& m, double t, const double* y) {
+  std::array<double, kFixedRoots + kMaxDamperBreaks> g{};
+  roots(m, t, y, g.data());
+  Mode mode;
+  mode.friction = g[0] >= 0.0 ? SlipPositive : (g[1] <= 0.0 ? SlipNegative : Band);
+  mode.capped = g[2] > 0.0;
+  mode.damper = m.damper.stage_of(y[9]);
+  return mode;
+}
+
+}  // namespace clutchjudder
