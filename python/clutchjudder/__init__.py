@@ -1,1 +1,41 @@
-"""clutchjudder."""
+"""clutchjudder: clutch take-up judder simulation after Centea, Rahnejat & Menday (2001).
+
+The 7-DOF torsional driveline model of the paper, integrated by a C++ SUNDIALS CVODE
+core. Start with ``simulate(paper_parameters("B"))``.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .errors import IntegrationError, ParameterError
+from .fileio import load_parameters, save_parameters
+from .friction import PAPER_LININGS, FrictionMaterial
+from .parameters import (
+    Clutch,
+    ClutchParameters,
+    Compliances,
+    DamperSpring,
+    Engagement,
+    Engine,
+    Inertias,
+    InitialState,
+    Shaft,
+    SolverOptions,
+    Vehicle,
+    paper_parameters,
+)
+from .result import Event, Result, SolverStats
+from .simulate import simulate
+
+try:
+    __version__ = version("clutchjudder")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0+unknown"
+
+__all__ = [
+    "PAPER_LININGS", "Clutch", "ClutchParameters", "Compliances", "DamperSpring", "Engagement",
+    "Engine", "Event", "FrictionMaterial", "Inertias", "InitialState", "IntegrationError",
+    "ParameterError", "Result", "Shaft", "SolverOptions", "SolverStats", "Vehicle",
+    "load_parameters", "paper_parameters", "save_parameters", "simulate",
+]

@@ -1,0 +1,40 @@
+"""Exceptions raised by clutchjudder."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class ParameterError(ValueError):
+    """A parameter is outside its allowed range.
+
+    ``field`` is the dotted parameter name, ``value`` the offending value and ``allowed``
+    a description of what is allowed. It is a :class:`ValueError`.
+    """
+
+    def __init__(self, field: str, value: Any, allowed: str, unit: str = ""):
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        self.unit = unit
+        shown = f"{value!r} {unit}".strip() if unit else repr(value)
+        super().__init__(f"{field} = {shown}: {allowed}")
+
+
+class IntegrationError(RuntimeError):
+    """CVODE could not finish the engagement.
+
+    ``flag`` is CVODE's flag name (for example ``"CV_TOO_MUCH_WORK"``), ``code`` its
+    number, ``t_reached`` the time reached [s] and ``partial`` the :class:`Result` up to
+    that time (the output samples that were reached).
+    """
+
+    def __init__(self, flag: str, code: int, t_reached: float, message: str, partial: Any):
+        self.flag = flag
+        self.code = code
+        self.t_reached = t_reached
+        self.partial = partial
+        text = f"CVODE failed with {flag} ({code}) at t = {t_reached:.9g} s"
+        if message:
+            text += f": {message}"
+        super().__init__(text)

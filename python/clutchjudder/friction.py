@@ -1,0 +1,187 @@
+"""Friction linings: the coefficient of friction against slip speed, mu(v) (Eq. 8).
+
+A lining is either a polynomial (the paper's Eq. 8, mu = c1 v^3 + c2 v^2 + c3 v + c4,
+coefficients highest power first as in Table 4) or a measured table of (v, mu) points
+joined by a monotone cubic (PCHIP) and extended linearly beyond the last point.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from .errors import ParameterError
+
+# Table 4 of the paper (MODEL.md 3); A-const is Sec. 6's constant-mu material (c4 of A).
+PAPER_LININGS: dict[str, tuple[float, float, float, float]] = {
+    "A": (-0.00020, 0.0051, -0.0310, 0.3663),
+    "A-const": (0.0, 0.0, 0.0, 0.3663),
+    "B": (-0.00010, 0.0034, -0.0224, 0.3961),
+    "C": (-0.00010, 0.0036, -0.0229, 0.3850),
+    "D": (-0.00001, 0.0009, -0.0146, 0.6032),
+}
+
+
+@dataclass(frozen=True)
+class FrictionMaterial:
+    """A friction lining's mu(v) characteristic.
+
+    Give either ``coefficients`` (polynomial in v [m/s], highest power first; Eq. 8 /
+    Table 4) or ``table_speed`` [m/s] with ``table_mu`` (measured points, strictly
+    increasing speed, PCHIP between them).
+    """
+
+    name: str = "custom"
+    coefficients: tuple[float, ...] = ()
+    table_speed: tuple[float, ...] = ()
+    table_mu: tuple[float, ...] = ()
+    source: str = "user"
+    _curve: object = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        prefix = "lining"
+        coeffs = tuple(float(c) for c in self.coefficients)
+        v = tuple(float(x) for x in self.table_speed)
+        mu = tuple(float(x) for x in self.table_mu)
+        object.__setattr__(self, "coefficients", coeffs)
+        object.__setattr__(self, "table_speed", v)
+        object.__setattr__(self, "table_mu", mu)
+        if bool(coeffs) == bool(v):
+            raise ParameterError(
+                f"{prefix}.coefficients",
+                coeffs,
+                "give either polynomial coefficients or a (table_speed, table_mu) table",
+            )
+        if coeffs:
+            if len(coeffs) > 12:
+                raise ParameterError(f"{prefix}.coefficients", coeffs, "at most 12 coefficients")
+            for i, c in enumerate(coeffs):
+                if not math.isfinite(c):
+                    raise ParameterError(f"{prefix}.coefficients[{i}]", c, "must be finite")
+            return
+        if len(v) != len(mu) or len(v) < 2:
+            raise ParameterError(
+                f"{prefix}.table_mu",
+                mu,
+                f"needs >= 2 values, one per table_speed point ({len(v)} given)",
+            )
+        for name, arr in (("table_speed", v), ("table_mu", mu)):
+            for i, x in enumerate(arr):
+                if not math.isfinite(x):
+                    raise ParameterError(f"{prefix}.{name}[{i}]", x, "must be finite")
+        for i in range(1, len(v)):
+            if not v[i] > v[i - 1]:
+                raise ParameterError(
+                    f"{prefix}.table_speed[{i}]", v[i], f"must be > the previous point {v[i-1]}"
+                )
+        if v[0] < 0:
+            raise ParameterError(f"{prefix}.table_speed[0]", v[0], "must be >= 0 m/s")
+        object.__setattr__(self, "_curve", PchipInterpolator(np.array(v), np.array(mu)))
+
+    # ---- constructors -------------------------------------------------------------
+    @classmethod
+    def paper(cls, lining: str) -> FrictionMaterial:
+        """One of the paper's linings: "A", "A-const", "B", "C", "D" (Table 4)."""
+        if lining not in PAPER_LININGS:
+            raise ParameterError("lining", lining, f"must be one of {sorted(PAPER_LININGS)}")
+        src = "Table 4" if lining != "A-const" else "Sec. 6 (constant mu = c4 of A)"
+        return cls(name=lining, coefficients=PAPER_LININGS[lining], source=src)
+
+    @classmethod
+    def from_table(
+        cls, speed: Sequence[float], mu: Sequence[float], name: str = "table", source: str = "user"
+    ) -> FrictionMaterial:
+        """A measured mu(v) curve: speeds [m/s] strictly increasing, PCHIP between points."""
+        return cls(name=name, table_speed=tuple(speed), table_mu=tuple(mu), source=source)
+
+    @classmethod
+    def fit(
+        cls,
+        speed: Sequence[float],
+        mu: Sequence[float],
+        degree: int = 3,
+        name: str = "fitted",
+    ) -> FrictionMaterial:
+        """Least-squares fit of the polynomial of Eq. 8 (cubic by default) to (v, mu) data."""
+        v = np.asarray(speed, dtype=float)
+        m = np.asarray(mu, dtype=float)
+        if v.shape != m.shape or v.ndim != 1 or v.size < degree + 1:
+            raise ParameterError(
+                "fit.speed", v.size, f"needs >= {degree + 1} (v, mu) points of equal length"
+            )
+        if not (np.isfinite(v).all() and np.isfinite(m).all()):
+            raise ParameterError("fit.speed", "non-finite", "data must be finite")
+        coeffs = np.polyfit(v, m, degree)
+        rms = float(np.sqrt(np.mean((np.polyval(coeffs, v) - m) ** 2)))
+        return cls(
+            name=name,
+            coefficients=tuple(float(c) for c in coeffs),
+            source=f"least-squares fit of Eq. 8 (degree {degree}) to {v.size} points, rms {rms:.3g}",
+        )
+
+    # ---- evaluation ----------------------------------------------------------------
+    @property
+    def is_table(self) -> bool:
+        return bool(self.table_speed)
+
+    def mu(self, v: float | np.ndarray) -> np.ndarray:
+        """Coefficient of friction at slip speed v [m/s] (v >= 0)."""
+        v = np.asarray(v, dtype=float)
+        if not self.is_table:
+            return np.polyval(self.coefficients, v)
+        return self._table_eval(v, 0)
+
+    def dmu_dv(self, v: float | np.ndarray) -> np.ndarray:
+        """Slope dmu/dv [s/m] at slip speed v [m/s]: the judder criterion's gradient (Eq. 1-2)."""
+        v = np.asarray(v, dtype=float)
+        if not self.is_table:
+            return np.polyval(np.polyder(self.coefficients), v) if len(self.coefficients) > 1 \
+                else np.zeros_like(v)
+        return self._table_eval(v, 1)
+
+    def _table_eval(self, v: np.ndarray, nu: int) -> np.ndarray:
+        x = np.array(self.table_speed)
+        y = np.array(self.table_mu)
+        curve = self._curve
+        d0 = curve.derivative()(x[0])
+        d1 = curve.derivative()(x[-1])
+        inside = curve(np.clip(v, x[0], x[-1]), nu)
+        if nu == 0:
+            lo = y[0] + d0 * (v - x[0])
+            hi = y[-1] + d1 * (v - x[-1])
+        else:
+            lo = np.full_like(v, d0)
+            hi = np.full_like(v, d1)
+        return np.where(v < x[0], lo, np.where(v > x[-1], hi, inside))
+
+    def ascending_coefficients(self) -> np.ndarray:
+        """Polynomial coefficients a0, a1, ... (ascending powers) for the native core."""
+        return np.array(self.coefficients[::-1], dtype=float)
+
+    def to_dict(self) -> dict:
+        d: dict = {"name": self.name, "source": self.source}
+        if self.is_table:
+            d["table_speed"] = list(self.table_speed)
+            d["table_mu"] = list(self.table_mu)
+        else:
+            d["coefficients"] = list(self.coefficients)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FrictionMaterial:
+        allowed = {"name", "source", "coefficients", "table_speed", "table_mu"}
+        unknown = set(d) - allowed
+        if unknown:
+            raise ParameterError(f"lining.{sorted(unknown)[0]}", d[sorted(unknown)[0]],
+                                 f"unknown field; allowed: {sorted(allowed)}")
+        return cls(
+            name=d.get("name", "custom"),
+            source=d.get("source", "user"),
+            coefficients=tuple(d.get("coefficients", ())),
+            table_speed=tuple(d.get("table_speed", ())),
+            table_mu=tuple(d.get("table_mu", ())),
+        )
