@@ -1,0 +1,174 @@
+"""Engagement figures in the layout of the paper's Figs. 4-8.
+
+``plot_engagement(result)`` draws two panels sharing the time axis:
+
+- top: the flywheel speed and the driven speeds (disc, gearbox, vehicle; all referred to
+  the gearbox input shaft) [rpm], with the clamp load F_n [N] on a right-hand axis;
+- bottom: the friction torque M_f, the propeller-shaft torque and the dynamic
+  propeller-shaft torque (:func:`clutchjudder.metrics.dynamic_propshaft_torque`) [N m].
+
+Cushion contact and lock-up are marked by vertical lines, and a text box gives the key
+judder metrics. Only the object-oriented matplotlib API is used (no pyplot), so figures
+can be made headless in any process; :func:`save_figure` renders with the Agg canvas.
+
+Each plotted line carries a ``gid`` (``"speed.flywheel"``, ``"clamp_load"``,
+``"torque.friction"``, ...) and holds exactly the result's samples in the plotted time
+range, so a figure can be checked against the result it shows.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .metrics import RAD_S_TO_RPM, dynamic_propshaft_torque
+
+if TYPE_CHECKING:
+    from .result import Result
+
+# (body, legend label, colour, line style, width) for the speed panel.
+_SPEEDS = (
+    ("flywheel", "flywheel", "black", "-", 1.6),
+    ("disc", "disc", "tab:red", "-", 1.2),
+    ("gearbox", "gearbox", "tab:blue", "-", 1.0),
+    ("vehicle", "vehicle", "tab:green", "--", 1.2),
+)
+_CLAMP_COLOUR = "0.45"
+LEAD_TIME_S = 0.1  # default plot start before cushion contact [s]
+
+
+def default_time_range(result: Result) -> tuple[float, float]:
+    """From LEAD_TIME_S before cushion contact to the end of the run [s]."""
+    t = result.t
+    start = result.contact_time - LEAD_TIME_S
+    if not math.isfinite(start) or start >= t[-1]:
+        start = t[0]
+    return max(float(t[0]), start), float(t[-1])
+
+
+def plot_engagement(result: Result, fig: Figure | None = None,
+                    t_range: tuple[float, float] | None = None, title: str | None = None,
+                    *, dynamic_torque: bool = True, metrics_box: bool = True) -> Figure:
+    """Speeds, clamp load and driveline torques of one engagement (paper Figs. 4-8).
+
+    ``fig``: a :class:`matplotlib.figure.Figure` to draw into (cleared first); a new
+    10 x 7.5 in figure by default. ``t_range``: (start, end) [s]; by default from 0.1 s
+    before cushion contact to the end of the run. ``title``: figure title; by default the
+    parameter set's name. ``dynamic_torque``: also draw the dynamic propeller-shaft torque.
+    ``metrics_box``: add the text box of key metrics. Returns the figure.
+    """
+    if fig is None:
+        fig = Figure(figsize=(10.0, 7.5), layout="constrained")
+    else:
+        fig.clear()
+    t0, t1 = default_time_range(result) if t_range is None else map(float, t_range)
+    if not t1 > t0:
+        raise ValueError(f"t_range must have start < end, got ({t0}, {t1})")
+    t = result.t
+    sel = (t >= t0) & (t <= t1)
+    ts = t[sel]
+
+    ax_w, ax_m = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    ax_f = ax_w.twinx()
+
+    # ---- top: speeds [rpm] and clamp load [N] ---------------------------------------
+    for body, label, colour, style, width in _SPEEDS:
+        ax_w.plot(ts, result.speed[body][sel] * RAD_S_TO_RPM, color=colour, ls=style,
+                  lw=width, label=label, gid=f"speed.{body}")
+    ax_f.plot(ts, result.clamp_load[sel], color=_CLAMP_COLOUR, ls=":", lw=1.4,
+              label="clamp load $F_n$ (right axis)", gid="clamp_load")
+    ax_w.set_ylabel("speed referred to input shaft [rpm]")
+    ax_f.set_ylabel("clamp load $F_n$ [N]", color=_CLAMP_COLOUR)
+    ax_f.tick_params(axis="y", colors=_CLAMP_COLOUR)
+    ax_f.spines["right"].set_color(_CLAMP_COLOUR)
+    f_max = max(float(np.max(result.clamp_load[sel], initial=0.0)),
+                result.params.clutch.max_clamp_load)
+    ax_f.set_ylim(0.0, 1.08 * f_max)
+    ax_w.set_ylim(bottom=min(0.0, ax_w.get_ylim()[0]))
+    ax_w.set_zorder(ax_f.get_zorder() + 1)  # speeds drawn over the clamp load
+    ax_w.patch.set_visible(False)
+    handles = ax_w.get_lines() + ax_f.get_lines()
+    ax_w.legend(handles=handles, labels=[h.get_label() for h in handles], loc="upper left", ncols=1, fontsize="small", framealpha=0.9)
+
+    # ---- bottom: torques [N m] --------------------------------------------------------
+    ax_m.axhline(0.0, color="0.75", lw=0.8, zorder=0)
+    ax_m.plot(ts, result.friction_torque[sel], color="tab:red", lw=1.4,
+              label="friction torque $M_f$", gid="torque.friction")
+    ax_m.plot(ts, result.torque["propeller_shaft"][sel], color="tab:blue", lw=1.0,
+              label="propeller-shaft torque", gid="torque.propeller_shaft")
+    if dynamic_torque:
+        ax_m.plot(ts, dynamic_propshaft_torque(result)[sel], color="tab:purple", lw=0.9,
+                  alpha=0.85, label="dynamic propeller-shaft torque",
+                  gid="torque.propeller_shaft_dynamic")
+    ax_m.set_ylabel("torque referred to input shaft [N m]")
+    ax_m.set_xlabel("time [s]")
+    ax_m.legend(loc="lower left", fontsize="small", framealpha=0.9)
+    ax_m.set_xlim(t0, t1)
+
+    # ---- events: cushion contact and lock-up ----------------------------------------
+    marks = [(result.contact_time, "contact", "0.35", "--")]
+    if math.isfinite(result.lockup_time):
+        marks.append((result.lockup_time, "lock-up", "tab:orange", "-."))
+    for t_mark, label, colour, style in marks:
+        if not t0 <= t_mark <= t1:
+            continue
+        for ax in (ax_w, ax_m):
+            ax.axvline(t_mark, color=colour, ls=style, lw=1.0, gid=f"event.{label}")
+        ax_w.annotate(f"{label} {t_mark:.3f} s", xy=(t_mark, 1.0),
+                      xycoords=("data", "axes fraction"), xytext=(0, 3),
+                      textcoords="offset points", ha="center", va="bottom",
+                      fontsize="small", color=colour)
+
+    for ax in (ax_w, ax_m):
+        ax.grid(True, color="0.88", lw=0.6)
+        ax.set_axisbelow(True)
+
+    if metrics_box:
+        # below the speed legend, where the driven side is still slow
+        ax_w.text(0.012, 0.56, _metrics_text(result), transform=ax_w.transAxes, ha="left",
+                  va="top", multialignment="left", fontsize="small", family="monospace",
+                  gid="metrics",
+                  bbox={"boxstyle": "round,pad=0.4", "fc": "white", "ec": "0.6", "alpha": 0.92})
+
+    if title is None:
+        p = result.params
+        title = f"Clutch take-up: {p.name}"
+        if p.lining.name not in p.name:
+            title += f", lining {p.lining.name}"
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def _fmt(x: float, spec: str, unit: str) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{x:{spec}} {unit}"
+
+
+def _metrics_text(result: Result) -> str:
+    m = result.metrics
+    lock = m["lockup_time_s"]
+    rows = [
+        ("lock-up", "none" if not math.isfinite(lock) else _fmt(lock, ".3f", "s")),
+        ("judder frequency", _fmt(m["judder_frequency_hz"], ".2f", "Hz")),
+        ("torque p-p (dyn.)", _fmt(m["judder_torque_pp_Nm"], ".1f", "N m")),
+        ("flywheel drop", _fmt(m["flywheel_drop_pct"], ".1f", "%")),
+    ]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: float = 150) -> Path:
+    """Render ``fig`` headless with the Agg canvas and write it to ``path``.
+
+    The format follows the file extension (png, pdf, svg, ...). Returns the path.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    path = Path(path)
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=dpi)
+    return path
