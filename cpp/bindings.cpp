@@ -97,7 +97,8 @@ Engagement& thread_engagement() {
 }
 
 py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_out, double rtol,
-             double atol, long max_steps, long max_events, double max_step) {
+             double atol, long max_steps, long max_events, double max_step, int max_order,
+             bool stability_limit_detection) {
   if (y0_absolute.size() != 2 * kBodies)
     throw std::invalid_argument("initial state: expected 7 speeds then 7 angles");
   const State y0 = state_from_absolute(y0_absolute.data(), y0_absolute.data() + kBodies);
@@ -109,6 +110,8 @@ py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_ou
   opt.max_steps = max_steps;
   opt.max_events = max_events;
   opt.max_step = max_step;
+  opt.max_order = max_order;
+  opt.stability_limit_detection = stability_limit_detection;
   RunStatus st;
   {
     const double* t = t_out.data();
@@ -237,6 +240,7 @@ PYBIND11_MODULE(_core, mod) {
   });
   mod.def("run", &run, py::arg("model"), py::arg("y0"), py::arg("t_out"), py::arg("rtol"),
           py::arg("atol"), py::arg("max_steps"), py::arg("max_events"), py::arg("max_step"),
+          py::arg("max_order") = 5, py::arg("stability_limit_detection") = false,
           "Integrate one engagement; returns a dict with the output rows, events, stats and "
           "the CVODE flag. Releases the GIL.");
 }

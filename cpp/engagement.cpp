@@ -283,6 +283,8 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   if (flag == 0) flag = CVodeQuadSStolerances(mem, opt.rtol, opt.atol);
   if (flag == 0) flag = CVodeSetQuadErrCon(mem, SUNFALSE);
   if (flag == 0) flag = CVodeSetMaxStep(mem, opt.max_step > 0 ? opt.max_step : 0.0);
+  if (flag == 0) flag = CVodeSetMaxOrd(mem, opt.max_order);
+  if (flag == 0) flag = CVodeSetStabLimDet(mem, opt.stability_limit_detection ? SUNTRUE : SUNFALSE);
   if (flag != 0) return fail(flag, t);
 
   // Times where the clamp load changes its law: cushion contact and end of release.

@@ -66,6 +66,8 @@ struct RunOptions {
   long max_steps = 1000000;   // over the whole run
   long max_events = 100000;   // guards against chattering between modes
   double max_step = 0.0;      // 0: no limit [s]
+  int max_order = 5;          // BDF order limit, 1..5
+  bool stability_limit_detection = false;  // CVODE's STALD, for lightly damped modes
 };
 
 // Failure codes of our own, beside CVODE's negative flags.

@@ -142,3 +142,20 @@ def test_initial_state_layout():
     y = cj.paper_parameters().initial_state()
     assert y.shape == (14,) and y[0] == pytest.approx(104.72, abs=5e-3)
     assert np.all(y[1:] == 0)
+
+
+def test_changed_stiffness_is_reported_as_custom_reading():
+    p = cj.paper_parameters("A", "as-printed")
+    assert p.stiffness_reading == "as-printed"
+    q = p.replace(**{"compliances.tyres.stiffness": 3000.0})
+    assert q.stiffness_reading == "custom"
+    # damping does not change the reading
+    assert p.replace(**{"compliances.tyres.damping": 1.0}).stiffness_reading == "as-printed"
+
+
+def test_solver_order_option():
+    with pytest.raises(ParameterError, match="solver.max_order"):
+        cj.paper_parameters().replace(**{"solver.max_order": 2.5})
+    r = cj.simulate(cj.paper_parameters("C").replace(**{"solver.max_order": 3}),
+                    output_rate_hz=100)
+    assert r.metrics["locked_up"]

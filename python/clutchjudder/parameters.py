@@ -80,7 +80,8 @@ class Inertias(_Group):
         "flywheel with crankshaft, cover and pressure plate (fixed joints)", "positive")
     disc: float = quantity(_J["disc"], "kg m^2", "Table 1", "friction disc", "positive")
     hub: float = quantity(_J["hub"], "kg m^2", "Table 1: hub 0.00001 + input shaft 0.0025",
-        "hub and gearbox input shaft (spline), with 1/3 of the gearbox", "positive")
+        "hub and input shaft (spline); the shaft's 0.0025 includes 1/3 of the gearbox (Sec. 4.1)",
+        "positive")
     gearbox: float = quantity(_J["gearbox"], "kg m^2", "Table 1",
         "the other 2/3 of the gearbox inertia", "positive")
     differential: float = quantity(_J["differential"], "kg m^2", "Table 1: 0.045 / 3.89^2",
@@ -304,8 +305,17 @@ class SolverOptions(_Group):
     max_events: float = quantity(200_000, "-", "assumed",
         "switching events allowed in one run (guards against chattering)", "positive")
     max_step: float = quantity(0.0, "s", "assumed", "largest step (0: unlimited)", "nonnegative")
+    max_order: float = quantity(5, "-", "CVODE default", "largest BDF order, 1 to 5", "positive")
+    stability_limit_detection: bool = field(default=False, metadata={
+        "unit": "-", "source": "CVODE option (off: measured slower on the paper's cases)",
+        "doc": "CVODE's BDF stability limit detection for lightly damped modes"})
 
     def _check(self) -> None:
+        if self.max_order not in (1, 2, 3, 4, 5):
+            raise ParameterError("solver.max_order", self.max_order, "must be an integer 1 to 5")
+        if not isinstance(self.stability_limit_detection, bool):
+            raise ParameterError("solver.stability_limit_detection",
+                                 self.stability_limit_detection, "must be true or false")
         if self.rtol < 1e-14 or self.rtol > 0.1:
             raise ParameterError("solver.rtol", self.rtol, "must be in [1e-14, 0.1]")
         if self.t_end * self.output_rate_hz > 5e7:
@@ -370,11 +380,19 @@ class ClutchParameters:
         if self.stiffness_reading not in (*topology.STIFFNESS_READINGS, "custom"):
             raise ParameterError("stiffness_reading", self.stiffness_reading,
                                  f"must be one of {(*topology.STIFFNESS_READINGS, 'custom')}")
+        if self.stiffness_reading != "custom" and not self._stiffness_matches_reading():
+            # stiffnesses changed by the user: never report a reading the numbers do not follow
+            object.__setattr__(self, "stiffness_reading", "custom")
         if self.clutch.cushion_travel > self.engagement.plate_travel:
             raise ParameterError("clutch.cushion_travel", self.clutch.cushion_travel,
                                  f"must be <= engagement.plate_travel = {self.engagement.plate_travel} m",
                                  "m")
         self._check_friction_positive()
+
+    def _stiffness_matches_reading(self) -> bool:
+        expected = topology.reduced_stiffnesses(self.stiffness_reading)
+        return all(math.isclose(getattr(self.compliances, k).stiffness, v, rel_tol=1e-12)
+                   for k, v in expected.items())
 
     def _check_friction_positive(self) -> None:
         # mu must be >= 0 wherever the slip can go: from 0 to the initial slip speed.

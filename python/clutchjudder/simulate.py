@@ -45,7 +45,7 @@ def simulate(
     model = params.to_native()
     t = output_times(s.t_end, s.output_rate_hz)
     raw = _core.run(model, params.initial_state(), t, s.rtol, s.atol, int(s.max_steps),
-                    int(s.max_events), s.max_step)
+                    int(s.max_events), s.max_step, int(s.max_order), s.stability_limit_detection)
     rows = raw["rows"]
     result = Result(params, model.contact_time, raw["output"][:rows], raw["events"], raw["stats"])
     if raw["flag"] != 0:
