@@ -11,6 +11,7 @@ from importlib.metadata import PackageNotFoundError, version
 from .errors import IntegrationError, ParameterError
 from .fileio import load_parameters, save_parameters
 from .friction import PAPER_LININGS, FrictionMaterial
+from .modes import ModalResult, modes
 from .parameters import (
     Clutch,
     ClutchParameters,
@@ -37,5 +38,5 @@ __all__ = [
     "PAPER_LININGS", "Clutch", "ClutchParameters", "Compliances", "DamperSpring", "Engagement",
     "Engine", "Event", "FrictionMaterial", "Inertias", "InitialState", "IntegrationError",
     "ParameterError", "Result", "Shaft", "SolverOptions", "SolverStats", "Vehicle",
-    "load_parameters", "paper_parameters", "save_parameters", "simulate",
+    "ModalResult", "load_parameters", "modes", "paper_parameters", "save_parameters", "simulate",
 ]
