@@ -116,8 +116,8 @@ def _parameters(args: argparse.Namespace):
         raise _CliError(f"{args.params}: not valid TOML: {e}") from None
     except ParameterError as e:
         raise _CliError(f"{args.params}: {e}") from None
-    except (TypeError, ValueError) as e:  # wrongly shaped tables
-        raise _CliError(f"{args.params}: {e}") from None
+    except (TypeError, ValueError, AttributeError) as e:  # wrongly shaped tables
+        raise _CliError(f"{args.params}: malformed parameter file ({e})") from None
     if args.lining is not None:
         params = params.replace(lining=args.lining)
     return params
@@ -155,7 +155,7 @@ def _format_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
-        return f"{v:.6g}"
+        return f"{v:.0f}" if v.is_integer() and abs(v) < 1e12 else f"{v:.6g}"
     if isinstance(v, (tuple, list)):
         if v and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in v):
             def pt(p):
@@ -250,8 +250,9 @@ def _cmd_params(args: argparse.Namespace) -> int:
             raise _CliError(f"cannot write {args.save}: {e.strerror or e}") from None
         print(f"wrote {params.name!r} to {path}")
         return 0
-    print(f"parameter set: {params.name} (lining {params.lining.name}, "
-          f"stiffness reading {params.stiffness_reading})")
+    print(f"parameter set      {params.name}")
+    print(f"lining             {params.lining.name} ({params.lining.source})")
+    print(f"stiffness reading  {params.stiffness_reading}")
     print()
     rows = [("name", "value", "unit", "source")]
     rows += [(r["name"], _format_value(r["value"]), r["unit"], r["source"])

@@ -92,7 +92,8 @@ def plot_engagement(result: Result, fig: Figure | None = None,
     ax_w.set_zorder(ax_f.get_zorder() + 1)  # speeds drawn over the clamp load
     ax_w.patch.set_visible(False)
     handles = ax_w.get_lines() + ax_f.get_lines()
-    ax_w.legend(handles=handles, labels=[h.get_label() for h in handles], loc="upper left", ncols=1, fontsize="small", framealpha=0.9)
+    ax_w.legend(handles=handles, labels=[h.get_label() for h in handles], loc="upper left",
+                fontsize="small", framealpha=0.9)
 
     # ---- bottom: torques [N m] --------------------------------------------------------
     ax_m.axhline(0.0, color="0.75", lw=0.8, zorder=0)
@@ -152,7 +153,7 @@ def _metrics_text(result: Result) -> str:
     m = result.metrics
     lock = m["lockup_time_s"]
     rows = [
-        ("lock-up", "none" if not math.isfinite(lock) else _fmt(lock, ".3f", "s")),
+        ("lock-up", "not reached" if not math.isfinite(lock) else _fmt(lock, ".3f", "s")),
         ("judder frequency", _fmt(m["judder_frequency_hz"], ".2f", "Hz")),
         ("torque p-p (dyn.)", _fmt(m["judder_torque_pp_Nm"], ".1f", "N m")),
         ("flywheel drop", _fmt(m["flywheel_drop_pct"], ".1f", "%")),
