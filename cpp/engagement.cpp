@@ -3,6 +3,7 @@
 #include <cvodes/cvodes.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
+#include <sundials/sundials_logger.h>
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
 
@@ -171,6 +172,10 @@ struct Engagement::Impl {
     // Keep CVODE's messages for the exception instead of printing them on stderr.
     SUNContext_ClearErrHandlers(c);
     SUNContext_PushErrHandler(c, error_handler, &last_message);
+    // CVODE's warnings (e.g. "t + h = t") would go to stderr from every thread of a sweep;
+    // failures still reach the caller through the error handler and the return flag.
+    SUNLogger logger = nullptr;
+    if (SUNContext_GetLogger(c, &logger) == 0 && logger) SUNLogger_SetWarningFile(logger, nullptr);
     y.reset(N_VNew_Serial(kStates, c));
     q.reset(N_VNew_Serial(2, c));
     A.reset(SUNDenseMatrix(kStates, kStates, c));
