@@ -44,7 +44,13 @@ class ReferenceSolution:
     nfev: int
     njev: int
     elapsed: float  # wall time of the integration [s]
-    params: ClutchParameters = field(repr=False, default=None)
+    method: str
+    rtol: float
+    model: ReferenceModel = field(repr=False, default=None)
+
+    @property
+    def params(self) -> ClutchParameters:
+        return self.model.params
 
     @property
     def speeds(self) -> np.ndarray:
@@ -69,6 +75,9 @@ class ReferenceSolution:
 
     def kinetic_energy(self) -> np.ndarray:
         return 0.5 * (self.params.inertias.as_array()[:, None] * self.speeds**2).sum(axis=0)
+
+    def spring_energy(self) -> np.ndarray:
+        return self.model.spring_energy(self.y)
 
 
 class ReferenceModel:
@@ -172,6 +181,22 @@ class ReferenceModel:
         if twist >= 0.0:
             return d.stiffness_drive_1 if twist <= d.break_angle_drive else d.stiffness_drive_2
         return d.stiffness_coast_1 if twist >= d.break_angle_coast else d.stiffness_coast_2
+
+    def spring_energy(self, y) -> np.ndarray:
+        """Energy stored in the damper spring and the shafts [J]; y is (14,) or (14, n)."""
+        th = np.asarray(y, dtype=float)[N_BODIES:N_STATES]
+        d = self.damper
+        x = th[1] - th[2]
+        # integral of Eq. 5 from 0 to x, stage by stage
+        kp1, tp, kp2 = d.stiffness_drive_1, d.break_angle_drive, d.stiffness_drive_2
+        kn1, tn, kn2 = d.stiffness_coast_1, d.break_angle_coast, d.stiffness_coast_2
+        xp1, xp2 = np.clip(x, 0.0, tp), np.maximum(x - tp, 0.0)
+        xn1, xn2 = np.clip(x, tn, 0.0), np.minimum(x - tn, 0.0)
+        e = (0.5 * kp1 * xp1**2 + kp1 * tp * xp2 + 0.5 * kp2 * xp2**2
+             + 0.5 * kn1 * xn1**2 + kn1 * tn * xn2 + 0.5 * kn2 * xn2**2)
+        for j in range(4):
+            e = e + 0.5 * self.k_shaft[j] * (th[j + 2] - th[j + 3]) ** 2
+        return e
 
     # ---- equations of motion -----------------------------------------------------------
     def _element_torques(self, y) -> list[float]:
@@ -285,8 +310,8 @@ class ReferenceModel:
             y_out[:, i] = self._free_state(self.initial_state(), t_eval[i])
         t_after = t_eval[~before]
 
-        def lockup(t, y):  # omega - omega0, crossed downwards at lock-up
-            return (y[0] - y[1]) - self.w0
+        def lockup(t, y):  # |omega| - omega0, crossed downwards at lock-up (either slip sign)
+            return abs(y[0] - y[1]) - self.w0
         lockup.direction = -1.0
 
         kwargs = {}
@@ -310,7 +335,8 @@ class ReferenceModel:
             energy_damping=y_out[15] if self.energy else None,
             lockup_time=float(te[0]) if te.size else float("nan"),
             contact_time=self.contact_time, success=ok, message=sol.message,
-            nfev=int(sol.nfev), njev=int(sol.njev), elapsed=elapsed, params=self.params)
+            nfev=int(sol.nfev), njev=int(sol.njev), elapsed=elapsed, method=method, rtol=rtol,
+            model=self)
 
 
 def reference_simulate(params: ClutchParameters, t_eval=None, method: str = "LSODA",
