@@ -16,8 +16,12 @@ Definitions (all on the output grid; the slip window is [contact, lock-up], or
 - dynamic propeller-shaft torque: T34 - M_f (J4 + J5 + J6) / (J1 + ... + J6), the shaft torque
   less the part that accelerates its downstream inertias as if the driven chain were rigid.
 - ``judder_torque_pp_Nm``: max - min of the dynamic propeller-shaft torque in the slip window.
-- ``gearbox_speed_pp_rpm``: max - min of (w_gearbox - w_cm) in the slip window [rpm], where
-  w_cm = sum J_i w_i / sum J_i over the driven bodies 1..6 (the rigid-chain speed).
+- ``gearbox_speed_pp_rpm``: max - min in the slip window of the gearbox speed less its centred
+  moving average over one judder period (1 / judder_frequency_hz; the window loses half a
+  period at each end) [rpm]: the oscillation seen on the gearbox speed trace, at the judder
+  frequency and above. Without a judder frequency the trend is a cubic least-squares fit.
+  (The speed less the rigid-chain speed is not used: it is dominated by the smooth lag of
+  the soft propeller shaft winding up, not by judder.)
 - ``vehicle_accel_pp_mps2``: max - min in the slip window of the dynamic fore-aft acceleration
   (T56 / J6 - M_f / (J1 + ... + J6)) r / (i_gbx i_dif) [m/s^2]: tyre force over mass less the
   rigid-chain acceleration.
@@ -76,6 +80,24 @@ def dominant_frequency(t: np.ndarray, x: np.ndarray, f_min: float = 1.0,
     return float(f[k])
 
 
+def oscillation(t: np.ndarray, x: np.ndarray, period: float) -> np.ndarray:
+    """x less its centred moving average over one ``period`` [s] (a cubic fit if NaN).
+
+    A moving average over exactly one period removes that period's sinusoid from the
+    trend, so what is left is the oscillation at and above that frequency.
+    """
+    if x.size < 5:
+        return np.zeros_like(x)
+    dt = float(np.median(np.diff(t)))
+    n = int(round(period / dt)) if np.isfinite(period) else 0
+    if 2 <= n < x.size:
+        trend = np.convolve(x, np.full(n, 1.0 / n), mode="valid")
+        start = n // 2
+        return x[start : start + trend.size] - trend
+    tau = (t - t[0]) / max(t[-1] - t[0], 1e-300)  # scaled for a well-conditioned fit
+    return x - np.polyval(np.polyfit(tau, x, 3), tau)
+
+
 def _pp(x: np.ndarray) -> float:
     return float(x.max() - x.min()) if x.size else float("nan")
 
@@ -92,10 +114,8 @@ def compute_metrics(result: Result) -> dict[str, float]:
     reslips = sum(1 for e in result.events if e.kind == "slip" and locked and e.t > t_lock)
 
     torque_dyn = dynamic_propshaft_torque(result)
-    driven = np.stack([result.speed[b] for b in
-                       ("disc", "hub", "gearbox", "differential", "wheels", "vehicle")], axis=1)
-    w_cm = driven @ J[1:] / J[1:].sum()
-    gearbox_osc = (result.speed["gearbox"] - w_cm) * RAD_S_TO_RPM
+    f_judder = dominant_frequency(t[win], torque_dyn[win])
+    gearbox_osc = oscillation(t[win], result.speed["gearbox"][win], 1.0 / f_judder) * RAD_S_TO_RPM
     accel = (result.torque["tyres"] / J[6] - result.friction_torque / J[1:].sum()) \
         * p.vehicle.travel_per_input_radian
 
@@ -105,9 +125,9 @@ def compute_metrics(result: Result) -> dict[str, float]:
         "locked_up": bool(locked),
         "reslips": int(reslips),
         "flywheel_drop_pct": float(drop),
-        "judder_frequency_hz": dominant_frequency(t[win], torque_dyn[win]),
+        "judder_frequency_hz": f_judder,
         "judder_torque_pp_Nm": _pp(torque_dyn[win]),
-        "gearbox_speed_pp_rpm": _pp(gearbox_osc[win]),
+        "gearbox_speed_pp_rpm": _pp(gearbox_osc),
         "vehicle_accel_pp_mps2": _pp(accel[win]),
         "energy_dissipated_J": float(result.energy_dissipated[-1]),
         "max_friction_torque_Nm": float(np.abs(result.friction_torque).max()),
