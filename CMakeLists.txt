@@ -6,6 +6,7 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 find_package(Python 3.12 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(Threads REQUIRED)
 find_package(pybind11 CONFIG REQUIRED)
 
 # SUNDIALS and Eigen come from the build environment's site-packages (wheels
@@ -23,6 +24,8 @@ message(STATUS "SUNDIALS ${SUNDIALS_VERSION} from ${SUNDIALS_DIR}; Eigen ${Eigen
 # The native core: no Python headers here.
 add_library(clutchjudder_core STATIC
   cpp/engagement.cpp
+  cpp/metrics.cpp
+  cpp/batch.cpp
   cpp/sundials_binding_stubs.cpp)
 target_include_directories(clutchjudder_core PUBLIC cpp)
 target_link_libraries(clutchjudder_core PUBLIC
@@ -31,7 +34,8 @@ target_link_libraries(clutchjudder_core PUBLIC
   SUNDIALS::nvecserial_static
   SUNDIALS::sunlinsoldense_static
   SUNDIALS::sunmatrixdense_static
-  SUNDIALS::core_static)
+  SUNDIALS::core_static
+  Threads::Threads)
 target_compile_options(clutchjudder_core PRIVATE
   $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 

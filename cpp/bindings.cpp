@@ -9,7 +9,9 @@
 #include <string>
 #include <vector>
 
+#include "batch.hpp"
 #include "engagement.hpp"
+#include "metrics.hpp"
 #include "model.hpp"
 
 namespace py = pybind11;
@@ -96,14 +98,8 @@ Engagement& thread_engagement() {
   return *e;
 }
 
-py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_out, double rtol,
-             double atol, long max_steps, long max_events, double max_step, int max_order,
-             bool stability_limit_detection) {
-  if (y0_absolute.size() != 2 * kBodies)
-    throw std::invalid_argument("initial state: expected 7 speeds then 7 angles");
-  const State y0 = state_from_absolute(y0_absolute.data(), y0_absolute.data() + kBodies);
-  const int n = static_cast<int>(t_out.size());
-  py::array_t<double> out({std::max(n, 0), static_cast<int>(kColumns)});
+RunOptions run_options(double rtol, double atol, long max_steps, long max_events, double max_step,
+                       int max_order, bool stability_limit_detection) {
   RunOptions opt;
   opt.rtol = rtol;
   opt.atol = atol;
@@ -112,6 +108,19 @@ py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_ou
   opt.max_step = max_step;
   opt.max_order = max_order;
   opt.stability_limit_detection = stability_limit_detection;
+  return opt;
+}
+
+py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_out, double rtol,
+             double atol, long max_steps, long max_events, double max_step, int max_order,
+             bool stability_limit_detection) {
+  if (y0_absolute.size() != 2 * kBodies)
+    throw std::invalid_argument("initial state: expected 7 speeds then 7 angles");
+  const State y0 = state_from_absolute(y0_absolute.data(), y0_absolute.data() + kBodies);
+  const int n = static_cast<int>(t_out.size());
+  py::array_t<double> out({std::max(n, 0), static_cast<int>(kColumns)});
+  const RunOptions opt = run_options(rtol, atol, max_steps, max_events, max_step, max_order,
+                                     stability_limit_detection);
   RunStatus st;
   {
     const double* t = t_out.data();
@@ -150,6 +159,47 @@ py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_ou
   return r;
 }
 
+py::dict batch(const py::list& models, const Array& y0_absolute, const Array& t_out,
+               const Array& travel_per_radian, double rtol, double atol, long max_steps,
+               long max_events, double max_step, int max_order, bool stability_limit_detection,
+               int threads, int trace_stride) {
+  const std::size_t n = models.size();
+  if (static_cast<std::size_t>(y0_absolute.size()) != n * 2 * kBodies)
+    throw std::invalid_argument("y0: expected one row of 7 speeds and 7 angles per model");
+  if (static_cast<std::size_t>(travel_per_radian.size()) != n)
+    throw std::invalid_argument("travel_per_radian: expected one value per model");
+  std::vector<BatchSample> samples(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    samples[i].model = &models[i].cast<const ModelData&>();  // kept alive by `models`
+    const double* y = y0_absolute.data() + i * 2 * kBodies;
+    samples[i].y0 = state_from_absolute(y, y + kBodies);
+    samples[i].travel_per_radian = travel_per_radian.data()[i];
+  }
+  const std::vector<double> t(t_out.data(), t_out.data() + t_out.size());
+  const RunOptions opt = run_options(rtol, atol, max_steps, max_events, max_step, max_order,
+                                     stability_limit_detection);
+  BatchOutput out;
+  {
+    py::gil_scoped_release nogil;
+    out = run_batch(samples, opt, t, threads, trace_stride);
+  }
+  const auto ni = static_cast<py::ssize_t>(n);
+  py::dict r;
+  r["metrics"] = py::array_t<double>({ni, static_cast<py::ssize_t>(kMetrics)}, out.metrics.data());
+  r["flag"] = py::array_t<int>(ni, out.flag.data());
+  r["flag_name"] = out.flag_name;
+  r["message"] = out.message;
+  r["t_reached"] = py::array_t<double>(ni, out.t_reached.data());
+  r["steps"] = py::array_t<long>(ni, out.steps.data());
+  if (out.n_trace > 0)
+    r["traces"] = py::array_t<double>(
+        {ni, static_cast<py::ssize_t>(out.n_trace), static_cast<py::ssize_t>(kColumns)},
+        out.traces.data());
+  else
+    r["traces"] = py::none();
+  return r;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, mod) {
@@ -170,6 +220,10 @@ PYBIND11_MODULE(_core, mod) {
   kinds["contact"] = static_cast<int>(EventContact);
   kinds["release_end"] = static_cast<int>(EventReleaseEnd);
   mod.attr("EVENT_KINDS") = kinds;
+
+  py::list metric_list;
+  for (const char* c : metric_names()) metric_list.append(c);
+  mod.attr("METRIC_NAMES") = metric_list;
 
   py::class_<ModelData>(mod, "Model", "Flattened model data (SI) as the native core uses it.")
       .def(py::init(&make_model), py::arg("inertia"), py::arg("shaft_stiffness"),
@@ -238,6 +292,44 @@ PYBIND11_MODULE(_core, mod) {
     const auto m = pchip_slopes(to_vector(x), to_vector(y));
     return py::array_t<double>(m.size(), m.data());
   });
+  mod.def(
+      "compute_metrics",
+      [](const ModelData& m, const Array& rows, const Array& events, double travel_per_radian) {
+        if (rows.ndim() != 2 || rows.shape(1) != kColumns)
+          throw std::invalid_argument("rows: expected an (n, 33) array of output rows");
+        if (events.size() % 3 != 0) throw std::invalid_argument("events: expected (k, 3)");
+        std::vector<Event> ev(events.size() / 3);
+        for (std::size_t i = 0; i < ev.size(); ++i)
+          ev[i] = {events.data()[3 * i], static_cast<int>(events.data()[3 * i + 1]),
+                   static_cast<int>(events.data()[3 * i + 2])};
+        std::array<double, kMetrics> out{};
+        compute_metrics(m, rows.data(), static_cast<int>(rows.shape(0)), ev.data(),
+                        static_cast<int>(ev.size()), travel_per_radian, out.data());
+        return py::array_t<double>(kMetrics, out.data());
+      },
+      py::arg("model"), py::arg("rows"), py::arg("events"), py::arg("travel_per_radian"));
+  mod.def(
+      "dominant_frequency",
+      [](const Array& t, const Array& x, double f_low, double f_high) {
+        if (t.size() != x.size()) throw std::invalid_argument("t and x: equal lengths needed");
+        return dominant_frequency(t.data(), x.data(), static_cast<int>(t.size()), f_low, f_high);
+      },
+      py::arg("t"), py::arg("x"), py::arg("f_low") = kJudderBandLow,
+      py::arg("f_high") = kJudderBandHigh);
+  mod.def(
+      "oscillation",
+      [](const Array& t, const Array& x, double period) {
+        if (t.size() != x.size()) throw std::invalid_argument("t and x: equal lengths needed");
+        const auto o = oscillation(t.data(), x.data(), static_cast<int>(t.size()), period);
+        return py::array_t<double>(o.size(), o.data());
+      },
+      py::arg("t"), py::arg("x"), py::arg("period"));
+  mod.def("run_batch", &batch, py::arg("models"), py::arg("y0"), py::arg("t_out"),
+          py::arg("travel_per_radian"), py::arg("rtol"), py::arg("atol"), py::arg("max_steps"),
+          py::arg("max_events"), py::arg("max_step"), py::arg("max_order"),
+          py::arg("stability_limit_detection"), py::arg("threads"), py::arg("trace_stride") = 0,
+          "Simulate many engagements on a pool of native threads (GIL released); returns the "
+          "metrics of each sample, its flag and message, and optional decimated rows.");
   mod.def("run", &run, py::arg("model"), py::arg("y0"), py::arg("t_out"), py::arg("rtol"),
           py::arg("atol"), py::arg("max_steps"), py::arg("max_events"), py::arg("max_step"),
           py::arg("max_order") = 5, py::arg("stability_limit_detection") = false,

@@ -57,11 +57,13 @@ class Result:
     referred to the gearbox input shaft, by body name (``result.speed["gearbox"]``).
     """
 
-    def __init__(self, params: ClutchParameters, contact_time: float, data: np.ndarray,
+    def __init__(self, params: ClutchParameters, native_model: Any, data: np.ndarray,
                  events: np.ndarray, stats: dict[str, Any]):
         self.params = params
-        self.contact_time = float(contact_time)
+        self.native_model = native_model
+        self.contact_time = float(native_model.contact_time)
         self.data = np.ascontiguousarray(data)
+        self.raw_events = np.ascontiguousarray(events, dtype=float).reshape(-1, 3)
         self.events = [Event(float(t), EVENT_NAMES[int(k)], int(v)) for t, k, v in events]
         self.stats = SolverStats(**stats)
 

@@ -47,7 +47,7 @@ def simulate(
     raw = _core.run(model, params.initial_state(), t, s.rtol, s.atol, int(s.max_steps),
                     int(s.max_events), s.max_step, int(s.max_order), s.stability_limit_detection)
     rows = raw["rows"]
-    result = Result(params, model.contact_time, raw["output"][:rows], raw["events"], raw["stats"])
+    result = Result(params, model, raw["output"][:rows], raw["events"], raw["stats"])
     if raw["flag"] != 0:
         raise IntegrationError(raw["flag_name"], raw["flag"], raw["t_reached"], raw["message"],
                                result)

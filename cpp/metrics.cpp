@@ -1,0 +1,191 @@
+#include "metrics.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <limits>
+
+namespace clutchjudder {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRadPerSecToRpm = 60.0 / (2.0 * kPi);
+
+double peak_to_peak(const std::vector<double>& x) {
+  if (x.empty()) return kNaN;
+  const auto mm = std::minmax_element(x.begin(), x.end());
+  return *mm.second - *mm.first;
+}
+
+// |sum_k w_k x_k exp(-2 pi i f t_k)| on a uniform grid t_k = t0 + k dt, by a rotating
+// phasor (one complex multiply per sample instead of a sine and a cosine).
+double amplitude(const std::vector<double>& wx, double dt, double f) {
+  const std::complex<double> step = std::polar(1.0, -2.0 * kPi * f * dt);
+  std::complex<double> phasor(1.0, 0.0), sum(0.0, 0.0);
+  for (std::size_t k = 0; k < wx.size(); ++k) {
+    sum += wx[k] * phasor;
+    phasor *= step;
+    if ((k & 63) == 63) phasor /= std::abs(phasor);  // keep |phasor| = 1 over long records
+  }
+  return std::abs(sum);
+}
+
+}  // namespace
+
+const std::array<const char*, kMetrics>& metric_names() {
+  static const std::array<const char*, kMetrics> names = {
+      "contact_time_s",        "lockup_time_s",        "locked_up",
+      "reslips",               "flywheel_drop_pct",    "judder_frequency_hz",
+      "judder_torque_pp_Nm",   "gearbox_speed_pp_rpm", "vehicle_accel_pp_mps2",
+      "energy_dissipated_J",   "max_friction_torque_Nm", "final_speed_rpm"};
+  return names;
+}
+
+double dominant_frequency(const double* t, const double* x, int n, double f_low, double f_high) {
+  if (n < 8) return kNaN;
+  const double T = t[n - 1] - t[0];
+  if (!(T >= kMinWindow)) return kNaN;
+  const double dt = T / (n - 1);
+  f_high = std::min(f_high, 0.4 / dt);
+  if (!(f_high > f_low)) return kNaN;
+  // Linear least-squares trend removed, then the Hann window (numpy.hanning's form).
+  double st = 0, sx = 0, stt = 0, stx = 0;
+  for (int k = 0; k < n; ++k) {
+    const double tk = t[k] - t[0];
+    st += tk; sx += x[k]; stt += tk * tk; stx += tk * x[k];
+  }
+  const double slope = (n * stx - st * sx) / (n * stt - st * st);
+  const double icept = (sx - slope * st) / n;
+  std::vector<double> wx(n);
+  for (int k = 0; k < n; ++k) {
+    const double w = 0.5 - 0.5 * std::cos(2.0 * kPi * k / (n - 1));
+    wx[k] = w * (x[k] - icept - slope * (t[k] - t[0]));
+  }
+  const double df = 1.0 / (8.0 * T);
+  double best_f = f_low, best_a = -1.0;
+  for (double f = f_low; f <= f_high + 1e-12; f += df) {
+    const double a = amplitude(wx, dt, f);
+    if (a > best_a) { best_a = a; best_f = f; }
+  }
+  if (!(best_a > 0.0)) return kNaN;
+  // Golden-section refinement of the maximum between the neighbouring grid points.
+  double lo = std::max(f_low, best_f - df), hi = std::min(f_high, best_f + df);
+  const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+  double c = hi - g * (hi - lo), d = lo + g * (hi - lo);
+  double fc = amplitude(wx, dt, c), fd = amplitude(wx, dt, d);
+  while (hi - lo > 1e-7) {
+    if (fc > fd) { hi = d; d = c; fd = fc; c = hi - g * (hi - lo); fc = amplitude(wx, dt, c); }
+    else { lo = c; c = d; fc = fd; d = lo + g * (hi - lo); fd = amplitude(wx, dt, d); }
+  }
+  return 0.5 * (lo + hi);
+}
+
+std::vector<double> oscillation(const double* t, const double* x, int n, double period) {
+  std::vector<double> out;
+  if (n < 5) return std::vector<double>(std::max(n, 0), 0.0);
+  const double dt = (t[n - 1] - t[0]) / (n - 1);
+  const int m = std::isfinite(period) ? static_cast<int>(std::lround(period / dt)) : 0;
+  if (m >= 2 && m < n) {
+    // Centred moving average over exactly one period: that period's sinusoid has zero mean
+    // over the window, so it stays in the residual while the smooth trend is removed.
+    out.resize(n - m + 1);
+    double sum = 0.0;
+    for (int k = 0; k < m; ++k) sum += x[k];
+    const int start = m / 2;
+    for (int j = 0; j + m <= n; ++j) {
+      if (j > 0) sum += x[j + m - 1] - x[j - 1];
+      out[j] = x[start + j] - sum / m;
+    }
+    return out;
+  }
+  // Cubic least-squares trend on a scaled abscissa (well conditioned).
+  const double span = std::max(t[n - 1] - t[0], 1e-300);
+  Eigen::Matrix4d A = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d b = Eigen::Vector4d::Zero();
+  for (int k = 0; k < n; ++k) {
+    const double tau = (t[k] - t[0]) / span;
+    const Eigen::Vector4d p(1.0, tau, tau * tau, tau * tau * tau);
+    A += p * p.transpose();
+    b += p * x[k];
+  }
+  const Eigen::Vector4d c = A.ldlt().solve(b);
+  out.resize(n);
+  for (int k = 0; k < n; ++k) {
+    const double tau = (t[k] - t[0]) / span;
+    out[k] = x[k] - (c[0] + tau * (c[1] + tau * (c[2] + tau * c[3])));
+  }
+  return out;
+}
+
+void compute_metrics(const ModelData& m, const double* rows, int n_rows, const Event* events,
+                     int n_events, double travel_per_radian, double* out) {
+  for (int i = 0; i < kMetrics; ++i) out[i] = kNaN;
+  out[MetricContactTime] = m.contact_time;
+  if (n_rows < 1) return;
+  auto at = [&](int r, int c) { return rows[static_cast<long>(r) * kColumns + c]; };
+
+  double t_lock = kNaN;
+  for (int i = 0; i < n_events; ++i)
+    if (events[i].kind == EventLockUp && events[i].t >= m.contact_time) { t_lock = events[i].t; break; }
+  const bool locked = std::isfinite(t_lock);
+  int reslips = 0;
+  if (locked)
+    for (int i = 0; i < n_events; ++i)
+      if (events[i].kind == EventSlip && events[i].t > t_lock) ++reslips;
+  out[MetricLockupTime] = t_lock;
+  out[MetricLockedUp] = locked ? 1.0 : 0.0;
+  out[MetricReslips] = reslips;
+
+  const double w_start = at(0, ColSpeed0);
+  if (locked) {
+    // Flywheel speed at lock-up, linear between the output samples around it.
+    double w_lock = at(n_rows - 1, ColSpeed0);
+    for (int r = 1; r < n_rows; ++r) {
+      if (at(r, ColTime) >= t_lock) {
+        const double t0 = at(r - 1, ColTime), t1 = at(r, ColTime);
+        const double s = t1 > t0 ? (t_lock - t0) / (t1 - t0) : 1.0;
+        w_lock = at(r - 1, ColSpeed0) + s * (at(r, ColSpeed0) - at(r - 1, ColSpeed0));
+        break;
+      }
+    }
+    out[MetricFlywheelDrop] = 100.0 * (w_start - w_lock) / w_start;
+  }
+
+  // The slip window [contact, lock-up] (or [contact, end]).
+  const double t_end = locked ? t_lock : at(n_rows - 1, ColTime);
+  const auto& J = m.inertia;
+  const double j_driven = J[1] + J[2] + J[3] + J[4] + J[5] + J[6];
+  const double j_down = J[4] + J[5] + J[6];
+  std::vector<double> tw, torque_dyn, gearbox, accel;
+  for (int r = 0; r < n_rows; ++r) {
+    const double t = at(r, ColTime);
+    if (t < m.contact_time || t > t_end) continue;
+    const double mf = at(r, ColFrictionTorque);
+    tw.push_back(t);
+    // Propshaft torque less the part that accelerates bodies 4-6 as a rigid chain would.
+    torque_dyn.push_back(at(r, ColTorque0 + 2) - mf * j_down / j_driven);
+    gearbox.push_back(at(r, ColSpeed0 + 3));
+    accel.push_back((at(r, ColTorque0 + 4) / J[6] - mf / j_driven) * travel_per_radian);
+  }
+  const int nw = static_cast<int>(tw.size());
+  const double f = dominant_frequency(tw.data(), torque_dyn.data(), nw, kJudderBandLow,
+                                      kJudderBandHigh);
+  out[MetricJudderFrequency] = f;
+  out[MetricJudderTorquePP] = peak_to_peak(torque_dyn);
+  if (nw > 0) {
+    std::vector<double> osc = oscillation(tw.data(), gearbox.data(), nw, 1.0 / f);
+    out[MetricGearboxSpeedPP] = peak_to_peak(osc) * kRadPerSecToRpm;
+  }
+  out[MetricVehicleAccelPP] = peak_to_peak(accel);
+
+  out[MetricEnergyDissipated] = at(n_rows - 1, ColClutchEnergy);
+  double max_mf = 0.0;
+  for (int r = 0; r < n_rows; ++r) max_mf = std::max(max_mf, std::fabs(at(r, ColFrictionTorque)));
+  out[MetricMaxFrictionTorque] = max_mf;
+  out[MetricFinalSpeed] = at(n_rows - 1, ColSpeed0) * kRadPerSecToRpm;
+}
+
+}  // namespace clutchjudder

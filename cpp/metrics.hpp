@@ -1,0 +1,51 @@
+// Judder metrics of one engagement (MODEL.md 7), computed from the output rows and
+// the switching events of a run. One implementation serves single runs and batches;
+// python/clutchjudder/metrics.py documents the definitions.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "engagement.hpp"
+
+namespace clutchjudder {
+
+enum Metric : int {
+  MetricContactTime = 0,    // [s]
+  MetricLockupTime,         // [s], NaN without lock-up
+  MetricLockedUp,           // 0 / 1
+  MetricReslips,            // count
+  MetricFlywheelDrop,       // [%]
+  MetricJudderFrequency,    // [Hz]
+  MetricJudderTorquePP,     // [N m]
+  MetricGearboxSpeedPP,     // [rpm]
+  MetricVehicleAccelPP,     // [m/s^2]
+  MetricEnergyDissipated,   // [J]
+  MetricMaxFrictionTorque,  // [N m]
+  MetricFinalSpeed,         // [rpm]
+  kMetrics
+};
+
+const std::array<const char*, kMetrics>& metric_names();
+
+// Search band of the judder frequency: the judder range (5-20 Hz, paper Sec. 1) with
+// margin, below the higher driveline modes.
+constexpr double kJudderBandLow = 1.0;    // [Hz]
+constexpr double kJudderBandHigh = 50.0;  // [Hz]
+constexpr double kMinWindow = 0.25;       // shortest slip window for a frequency [s]
+
+// Frequency [Hz] of the largest peak of the Hann-windowed, linearly detrended amplitude
+// spectrum of x(t) in [f_low, f_high], located on a grid of 1/(8T) and refined by
+// golden-section search on the continuous spectrum. NaN if the record is too short.
+double dominant_frequency(const double* t, const double* x, int n, double f_low, double f_high);
+
+// x less its centred moving average over one period [s] (n - m + 1 values, m = samples
+// per period); a cubic least-squares trend when the period is not finite or too long.
+std::vector<double> oscillation(const double* t, const double* x, int n, double period);
+
+// All metrics of a run: rows as written by Engagement::run (n_rows x kColumns).
+// travel_per_radian = r / (i_gbx i_dif) [m/rad] turns body 6's rotation into vehicle travel.
+void compute_metrics(const ModelData& m, const double* rows, int n_rows, const Event* events,
+                     int n_events, double travel_per_radian, double* out);
+
+}  // namespace clutchjudder

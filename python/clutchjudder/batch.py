@@ -1,0 +1,103 @@
+"""Many engagements at native speed: ``run_batch(params_list, threads=2)``.
+
+The samples are simulated in C++ on a pool of threads (GIL released, one reusable CVODE
+workspace per thread) and only their metrics are kept (and, when asked, rows decimated to a
+coarser rate), so memory does not grow with the trajectories. Results are bit-identical
+whatever the number of threads, and identical to ``simulate(p).metrics``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from .metrics import METRIC_NAMES
+from .parameters import ClutchParameters
+from .simulate import output_times
+
+__all__ = ["METRIC_NAMES", "BatchResult", "run_batch"]
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-sample metrics and status of a batch (sample order preserved)."""
+
+    metrics: dict[str, np.ndarray]  # name -> (n,) float64; NaN where the sample failed
+    ok: np.ndarray                  # (n,) bool
+    flag: np.ndarray                # (n,) int, 0 when ok, else CVODE's flag (or ours)
+    flag_name: list[str]            # "CV_SUCCESS" when ok
+    message: list[str]              # CVODE's message, "" when ok
+    t_reached: np.ndarray           # (n,) [s]
+    steps: np.ndarray               # (n,) CVODE steps
+    traces: np.ndarray | None       # (n, rows, len(COLUMNS)) when asked, else None
+
+    def __len__(self) -> int:
+        return len(self.ok)
+
+
+def _solver_key(p: ClutchParameters) -> tuple:
+    s = p.solver
+    return (s.t_end, s.output_rate_hz, s.rtol, s.atol, s.max_steps, s.max_events, s.max_step,
+            s.max_order, s.stability_limit_detection)
+
+
+def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = None,
+              trace_rate_hz: float | None = None) -> BatchResult:
+    """Simulate every parameter set; ``threads`` defaults to the machine's cores.
+
+    Samples with different solver options are run in separate native batches. With
+    ``trace_rate_hz``, every sample's output rows decimated to about that rate are returned.
+    """
+    n = len(params_list)
+    threads = (os.cpu_count() or 1) if threads is None else int(threads)
+    if threads < 1:
+        raise ValueError(f"threads = {threads}: must be >= 1")
+    for i, p in enumerate(params_list):
+        if not isinstance(p, ClutchParameters):
+            raise TypeError(f"params_list[{i}] is {type(p).__name__}, not ClutchParameters")
+    metrics = np.full((n, len(METRIC_NAMES)), np.nan)
+    flag = np.zeros(n, dtype=int)
+    flag_name = ["CV_SUCCESS"] * n
+    message = [""] * n
+    t_reached = np.zeros(n)
+    steps = np.zeros(n, dtype=np.int64)
+    traces = None
+
+    groups: dict[tuple, list[int]] = {}
+    for i, p in enumerate(params_list):
+        groups.setdefault(_solver_key(p), []).append(i)
+    for idx in groups.values():
+        s = params_list[idx[0]].solver
+        t = output_times(s.t_end, s.output_rate_hz)
+        stride = 0
+        if trace_rate_hz is not None:
+            stride = max(1, int(round(s.output_rate_hz / trace_rate_hz)))
+        models = [params_list[i].to_native() for i in idx]
+        y0 = np.stack([params_list[i].initial_state() for i in idx])
+        travel = np.array([params_list[i].vehicle.travel_per_input_radian for i in idx])
+        raw = _core.run_batch(models, y0, t, travel, s.rtol, s.atol, int(s.max_steps),
+                              int(s.max_events), s.max_step, int(s.max_order),
+                              s.stability_limit_detection, threads, stride)
+        metrics[idx] = raw["metrics"]
+        flag[idx] = raw["flag"]
+        t_reached[idx] = raw["t_reached"]
+        steps[idx] = raw["steps"]
+        for j, i in enumerate(idx):
+            flag_name[i] = raw["flag_name"][j]
+            message[i] = raw["message"][j]
+        if raw["traces"] is not None:
+            if traces is None:
+                traces = np.full((n, *raw["traces"].shape[1:]), np.nan)
+            if raw["traces"].shape[1] == traces.shape[1]:
+                traces[idx] = raw["traces"]
+            else:
+                raise ValueError("trace_rate_hz: samples with different output grids give "
+                                 "traces of different lengths; run them separately")
+    return BatchResult(
+        metrics={name: metrics[:, k].copy() for k, name in enumerate(METRIC_NAMES)},
+        ok=flag == 0, flag=flag, flag_name=flag_name, message=message,
+        t_reached=t_reached, steps=steps, traces=traces)
