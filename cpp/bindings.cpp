@@ -45,7 +45,7 @@ ModelData make_model(const Array& inertia, const Array& shaft_stiffness, const A
                      double friction_faces, double torque_cap, double band_speed,
                      double max_clamp_load, double plate_travel, double cushion_travel,
                      double release_time, const Array& cushion_x, const Array& cushion_g,
-                     const Array& release_tau, const Array& release_h) {
+                     const Array& release_tau, const Array& release_h, bool exact_stick_slip) {
   ModelData m;
   fill(m.inertia, inertia, "inertia");
   fill(m.shaft_stiffness, shaft_stiffness, "shaft_stiffness");
@@ -71,6 +71,7 @@ ModelData make_model(const Array& inertia, const Array& shaft_stiffness, const A
   m.plate_travel = plate_travel;
   m.cushion_travel = cushion_travel;
   m.release_time = release_time;
+  m.exact_stick_slip = exact_stick_slip;
   m.cushion = curve(cushion_x, cushion_g, Extrapolation::Clamp, "cushion curve");
   m.release = curve(release_tau, release_h, Extrapolation::Clamp, "release profile");
   m.finalize();
@@ -233,7 +234,8 @@ PYBIND11_MODULE(_core, mod) {
            py::arg("torque_cap"), py::arg("band_speed"), py::arg("max_clamp_load"),
            py::arg("plate_travel"), py::arg("cushion_travel"), py::arg("release_time"),
            py::arg("cushion_x"), py::arg("cushion_g"), py::arg("release_tau"),
-           py::arg("release_h"))
+           py::arg("release_h"), py::arg("exact_stick_slip") = false)
+      .def_readonly("exact_stick_slip", &ModelData::exact_stick_slip)
       .def_readonly("contact_time", &ModelData::contact_time)
       .def("clamp_load",
            [](const ModelData& m, double t) {
@@ -249,7 +251,7 @@ PYBIND11_MODULE(_core, mod) {
            })
       .def("friction",
            [](const ModelData& m, const py::tuple& mode, double w, double fn) {
-             const FrictionState f = friction_torque(m, to_mode(mode), w, fn);
+             const FrictionState f = friction_torque(m, to_mode(mode), w, fn);  // slipping/band
              return py::make_tuple(f.torque, f.dtorque, f.mu, f.capacity);
            })
       .def("damper_torque",
@@ -273,11 +275,12 @@ PYBIND11_MODULE(_core, mod) {
              return out;
            })
       .def("roots",
-           [](const ModelData& m, double t, const Array& y) {
+           [](const ModelData& m, double t, const Array& y, const py::tuple& mode) {
              py::array_t<double> g(root_count(m));
-             roots(m, t, state_ptr(y), g.mutable_data());
+             roots(m, to_mode(mode), t, state_ptr(y), g.mutable_data());
              return g;
-           })
+           },
+           py::arg("t"), py::arg("y"), py::arg("mode") = py::make_tuple(1, false, 0))
       .def("mode_at", [](const ModelData& m, double t, const Array& y) {
         const Mode md = mode_at(m, t, state_ptr(y));
         return py::make_tuple(md.friction, md.capped, md.damper);

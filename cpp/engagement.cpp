@@ -73,7 +73,7 @@ void dissipation(const ModelData& m, const Mode& mode, double t, const double* y
   double fn, dfn;
   clamp_load(m, t, fn, dfn);
   const double w = y[0] - y[1];
-  p[0] = friction_torque(m, mode, w, fn).torque * w;
+  p[0] = friction_at(m, mode, y, fn, shaft_torques(m, mode, y)).torque * w;
   p[1] = 0.0;
   for (int j = 0; j < kTwists; ++j) {
     const double dw = y[j + 1] - y[j + 2];
@@ -89,7 +89,7 @@ int quad_cb(sunrealtype t, N_Vector y, N_Vector qdot, void* data) {
 
 int roots_cb(sunrealtype t, N_Vector y, sunrealtype* g, void* data) {
   const auto* u = static_cast<const UserData*>(data);
-  roots(*u->model, t, N_VGetArrayPointer(y), g);
+  roots(*u->model, u->mode, t, N_VGetArrayPointer(y), g);
   return 0;
 }
 
@@ -105,14 +105,14 @@ void observe(const ModelData& m, const Mode& mode, double t, const double* y, co
   }
   double fn, dfn;
   clamp_load(m, t, fn, dfn);
-  const FrictionState f = friction_torque(m, mode, y[0] - y[1], fn);
+  const Torques T = shaft_torques(m, mode, y);
+  const FrictionState f = friction_at(m, mode, y, fn, T);
   row[ColClampLoad] = fn;
   row[ColFrictionTorque] = f.torque;
   row[ColMu] = f.mu;
   row[ColFrictionRegion] = mode.friction;
   row[ColCapped] = mode.capped ? 1.0 : 0.0;
   row[ColDamperStage] = mode.damper;
-  const Torques T = shaft_torques(m, mode, y);
   for (int j = 0; j < kTwists; ++j) row[ColTorque0 + j] = T.torque[j];
   row[ColClutchEnergy] = q[0];
   row[ColDampingEnergy] = q[1];
@@ -340,7 +340,21 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
       for (int i = 0; i < n_roots; ++i) {
         const int dir = I.root_info[i];
         if (dir == 0) continue;
-        if (i == 0 || i == 1) {
+        if (model.exact_stick_slip && (i == 0 || i == 1)) {
+          // i = 0: the slip reached zero; i = 1: the holding torque reached the capacity.
+          const int region = i == 0 ? stick_or_slip(model, mode, t, yv)
+                                    : (stuck_share(model) * shaft_torques(model, mode, yv).torque[0] > 0.0
+                                           ? SlipPositive : SlipNegative);
+          if (region == mode.friction) continue;
+          if (region == Stuck) {
+            // Lock exactly: flywheel and disc take their common, momentum-conserving speed.
+            const double J0 = model.inertia[0], J1 = model.inertia[1];
+            const double w = (J0 * yv[0] + J1 * yv[1]) / (J0 + J1);
+            yv[0] = yv[1] = w;
+          }
+          mode.friction = region;
+          st.events.push_back({t, region == Stuck ? EventLockUp : EventSlip, region});
+        } else if (i == 0 || i == 1) {
           const bool into_band = (i == 0) == (dir < 0);
           const int region = into_band ? Band : (i == 0 ? SlipPositive : SlipNegative);
           if (region == mode.friction) continue;

@@ -39,7 +39,8 @@ using State = Eigen::Matrix<double, kStates, 1>;
 using Jacobian = Eigen::Matrix<double, kStates, kStates>;
 
 // Where the friction interface is (MODEL.md 3, Eqs. 6-7).
-enum FrictionRegion : int { SlipNegative = -1, Band = 0, SlipPositive = 1 };
+// Stuck only exists in the exact stick-slip model: the disc moves with the flywheel.
+enum FrictionRegion : int { SlipNegative = -1, Band = 0, SlipPositive = 1, Stuck = 2 };
 
 struct Mode {
   int friction = SlipPositive;  // FrictionRegion
@@ -98,6 +99,9 @@ struct ModelData {
   double friction_faces = 2.0;    // number of rubbing faces
   double torque_cap = 200.0;      // M_e [N m]
   double band_speed = 0.1;        // omega0, Karnopp band half-width [rad/s]
+  // false: the paper's Karnopp band (Eqs. 6-7). true: exact stick-slip, the disc locked to
+  // the flywheel while the torque that holds it is within the static capacity.
+  bool exact_stick_slip = false;
 
   // Clamp load F_n(t) = F_max g(u), u = (travel(t) - contact travel) / cushion travel.
   double max_clamp_load = 6000.0;  // F_max [N]
@@ -184,6 +188,20 @@ inline FrictionState friction_torque(const ModelData& m, const Mode& mode, doubl
   return f;
 }
 
+// Static capacity of the interface with the disc stuck: min(M_e, faces R mu(0) F_n) [N m].
+inline double static_capacity(const ModelData& m, double fn) {
+  if (fn <= 0.0) return 0.0;
+  double mu, dmu;
+  m.friction.eval(0.0, mu, dmu);
+  return std::fmin(m.torque_cap, m.friction_faces * m.mean_radius * mu * fn);
+}
+
+// With the disc stuck, flywheel and disc share one acceleration -T12 / (J0 + J1); the
+// friction torque that enforces it is this share of the damper torque.
+inline double stuck_share(const ModelData& m) {
+  return m.inertia[0] / (m.inertia[0] + m.inertia[1]);
+}
+
 // Spring-damper torques T12..T56 and their stiffnesses [N m, N m/rad].
 struct Torques {
   std::array<double, kTwists> torque;
@@ -204,12 +222,27 @@ inline Torques shaft_torques(const ModelData& m, const Mode& mode, const double*
   return T;
 }
 
+// Friction torque on the disc in any mode: Eqs. 6-7 while slipping (or in the band), the
+// holding torque while stuck.
+inline FrictionState friction_at(const ModelData& m, const Mode& mode, const double* y, double fn,
+                                 const Torques& T) {
+  if (mode.friction != Stuck) return friction_torque(m, mode, y[0] - y[1], fn);
+  FrictionState f{};
+  double mu, dmu;
+  m.friction.eval(0.0, mu, dmu);
+  f.mu = mu;
+  f.capacity = static_capacity(m, fn);
+  f.torque = stuck_share(m) * T.torque[0];
+  f.dtorque = 0.0;
+  return f;
+}
+
 // Equations of motion (MODEL.md 6).
 inline void rhs(const ModelData& m, const Mode& mode, double t, const double* y, double* dy) {
   double fn, dfn;
   clamp_load(m, t, fn, dfn);
-  const FrictionState f = friction_torque(m, mode, y[0] - y[1], fn);
   const Torques T = shaft_torques(m, mode, y);
+  const FrictionState f = friction_at(m, mode, y, fn, T);
   dy[0] = -f.torque / m.inertia[0];
   dy[1] = (f.torque - T.torque[0]) / m.inertia[1];
   for (int b = 2; b < kBodies - 1; ++b) dy[b] = (T.torque[b - 2] - T.torque[b - 1]) / m.inertia[b];
@@ -224,8 +257,8 @@ template <class Matrix>  // Jacobian, or a Map onto SUNDIALS' dense storage
 inline void jacobian(const ModelData& m, const Mode& mode, double t, const double* y, Matrix& J) {
   double fn, dfn;
   clamp_load(m, t, fn, dfn);
-  const FrictionState f = friction_torque(m, mode, y[0] - y[1], fn);
   const Torques T = shaft_torques(m, mode, y);
+  const FrictionState f = friction_at(m, mode, y, fn, T);
   J.setZero();
   // Friction couples w0 and w1 through dM_f/dw, w = w0 - w1.
   J(0, 0) = -f.dtorque / m.inertia[0];
@@ -245,40 +278,80 @@ inline void jacobian(const ModelData& m, const Mode& mode, double t, const doubl
     J(col, a) = 1.0;
     J(col, b) = -1.0;
   }
+  if (mode.friction == Stuck) {
+    // M_f = a T12 with a = J0 / (J0 + J1): T12 depends on the damper twist, w1 and w2.
+    const double a = stuck_share(m), k = T.stiffness[0], c = m.damping[0];
+    J(0, 9) -= a * k / m.inertia[0];
+    J(0, 1) -= a * c / m.inertia[0];
+    J(0, 2) += a * c / m.inertia[0];
+    J(1, 9) += a * k / m.inertia[1];
+    J(1, 1) += a * c / m.inertia[1];
+    J(1, 2) -= a * c / m.inertia[1];
+  }
   J(7, 0) = 1.0;
   J(8, 1) = 1.0;
 }
 
-// Switching surfaces, all continuous functions of (t, y) independent of the mode:
+// Switching surfaces. Karnopp model (continuous functions of (t, y), whatever the mode):
 //   g0 = w - w0 (leave/enter the band on the positive side)
 //   g1 = w + w0 (the same on the negative side)
 //   g2 = faces R mu(R max(|w|, w0)) F_n - M_e (torque cap)
 //   g3.. = damper twist - break angle, for each break where the stiffness changes.
+// Exact stick-slip model: g0 = w while slipping (the slip reaches zero), g1 = static
+// capacity - |holding torque| while stuck (break-away), the other one held at 1; g2 with
+// mu(R |w|); g3.. as above.
 constexpr int kFixedRoots = 3;
 
 inline int root_count(const ModelData& m) { return kFixedRoots + m.damper.n_breaks; }
 
-inline void roots(const ModelData& m, double t, const double* y, double* g) {
+inline void roots(const ModelData& m, const Mode& mode, double t, const double* y, double* g) {
   const double w = y[0] - y[1];
   double fn, dfn;
   clamp_load(m, t, fn, dfn);
+  const double v = m.mean_radius * (m.exact_stick_slip ? std::fabs(w)
+                                                       : std::fmax(std::fabs(w), m.band_speed));
   double mu, dmu;
-  m.friction.eval(m.mean_radius * std::fmax(std::fabs(w), m.band_speed), mu, dmu);
-  g[0] = w - m.band_speed;
-  g[1] = w + m.band_speed;
+  m.friction.eval(v, mu, dmu);
+  if (!m.exact_stick_slip) {
+    g[0] = w - m.band_speed;
+    g[1] = w + m.band_speed;
+  } else if (mode.friction == Stuck) {
+    g[0] = 1.0;
+    g[1] = static_capacity(m, fn) - std::fabs(stuck_share(m) * shaft_torques(m, mode, y).torque[0]);
+  } else {
+    g[0] = w;
+    g[1] = 1.0;
+  }
   // Before contact there is no load: keep g2 strictly negative so no cap event fires.
   g[2] = fn > 0.0 ? m.friction_faces * m.mean_radius * mu * fn - m.torque_cap : -m.torque_cap;
   for (int k = 0; k < m.damper.n_breaks; ++k) g[kFixedRoots + k] = y[9] - m.damper.angle[k];
 }
 
+// Exact model at zero slip: stuck if the holding torque is within the static capacity,
+// else the direction the disc breaks away in.
+inline int stick_or_slip(const ModelData& m, const Mode& mode, double t, const double* y) {
+  Mode stuck = mode;
+  stuck.friction = Stuck;
+  double fn, dfn;
+  clamp_load(m, t, fn, dfn);
+  const double hold = stuck_share(m) * shaft_torques(m, stuck, y).torque[0];
+  if (std::fabs(hold) <= static_capacity(m, fn)) return Stuck;
+  return hold > 0.0 ? SlipPositive : SlipNegative;
+}
+
 // The mode that holds strictly inside the regions at (t, y).
 inline Mode mode_at(const ModelData& m, double t, const double* y) {
-  std::array<double, kFixedRoots + kMaxDamperBreaks> g{};
-  roots(m, t, y, g.data());
   Mode mode;
-  mode.friction = g[0] >= 0.0 ? SlipPositive : (g[1] <= 0.0 ? SlipNegative : Band);
-  mode.capped = g[2] > 0.0;
   mode.damper = m.damper.stage_of(y[9]);
+  std::array<double, kFixedRoots + kMaxDamperBreaks> g{};
+  roots(m, mode, t, y, g.data());
+  mode.capped = g[2] > 0.0;
+  const double w = y[0] - y[1];
+  if (!m.exact_stick_slip) {
+    mode.friction = g[0] >= 0.0 ? SlipPositive : (g[1] <= 0.0 ? SlipNegative : Band);
+  } else {
+    mode.friction = w > 0.0 ? SlipPositive : (w < 0.0 ? SlipNegative : stick_or_slip(m, mode, t, y));
+  }
   return mode;
 }
 

@@ -31,6 +31,7 @@ PAPER_CUSHION_CURVE: tuple[tuple[float, float], ...] = (
     (0.0, 0.0), (0.1, 0.012), (0.2, 0.04), (0.3, 0.085), (0.4, 0.15), (0.5, 0.235),
     (0.6, 0.34), (0.7, 0.47), (0.8, 0.62), (0.9, 0.795), (1.0, 1.0),
 )
+FRICTION_MODELS = ("karnopp", "stick-slip")
 LINEAR_RELEASE: tuple[tuple[float, float], ...] = ((0.0, 0.0), (1.0, 1.0))
 
 
@@ -216,6 +217,10 @@ class Clutch(_Group):
         "positive")
     karnopp_band: float = quantity(0.1, "rad/s", "assumed (MODEL.md 3)",
         "half-width omega0 of the Karnopp stick band (Eqs. 6-7)", "positive")
+    friction_model: str = field(default="karnopp", metadata={
+        "unit": "-", "source": "Eqs. 6-7 (karnopp, the paper's); stick-slip: beyond the paper",
+        "doc": "'karnopp' (band of half-width omega0) or 'stick-slip' (exact: the disc locks to "
+               "the flywheel while the holding torque is within min(M_e, faces R mu(0) F_n))"})
     max_clamp_load: float = quantity(6000.0, "N", "assumed (MODEL.md 4)",
         "clamp load F_max with the cushion fully compressed", "positive")
     cushion_travel: float = quantity(0.7e-3, "m", "Sec. 4.2: the last 0.7 mm of plate travel",
@@ -226,6 +231,9 @@ class Clutch(_Group):
                   "doc": "(compression fraction, load fraction) points, PCHIP between them"})
 
     def _check(self) -> None:
+        if self.friction_model not in FRICTION_MODELS:
+            raise ParameterError("clutch.friction_model", self.friction_model,
+                                 f"must be one of {FRICTION_MODELS}")
         _check_curve("clutch.cushion_curve", self.cushion_curve, "compression fraction")
         object.__setattr__(self, "cushion_curve", tuple(tuple(map(float, p)) for p in self.cushion_curve))
 
@@ -499,6 +507,7 @@ class ClutchParameters:
             cushion_travel=self.clutch.cushion_travel, release_time=self.engagement.release_time,
             cushion_x=cushion[:, 0], cushion_g=cushion[:, 1],
             release_tau=release[:, 0], release_h=release[:, 1],
+            exact_stick_slip=self.clutch.friction_model == "stick-slip",
         )
 
     def initial_state(self) -> np.ndarray:

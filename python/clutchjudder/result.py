@@ -123,8 +123,9 @@ class Result:
 
     @property
     def locked(self) -> np.ndarray:
-        """True where the disc is inside the Karnopp band after cushion contact (lock-up)."""
-        return (self.column("friction_region") == 0) & (self.t >= self.contact_time)
+        """True where the disc is locked (Karnopp band, or stuck) after cushion contact."""
+        region = self.column("friction_region")
+        return ((region == 0) | (region == 2)) & (self.t >= self.contact_time)
 
     @property
     def energy_dissipated(self) -> np.ndarray:
