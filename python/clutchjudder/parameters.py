@@ -234,8 +234,9 @@ class Clutch(_Group):
         if self.friction_model not in FRICTION_MODELS:
             raise ParameterError("clutch.friction_model", self.friction_model,
                                  f"must be one of {FRICTION_MODELS}")
-        _check_curve("clutch.cushion_curve", self.cushion_curve, "compression fraction")
-        object.__setattr__(self, "cushion_curve", tuple(tuple(map(float, p)) for p in self.cushion_curve))
+        object.__setattr__(self, "cushion_curve",
+                           _check_curve("clutch.cushion_curve", self.cushion_curve,
+                                        "compression fraction"))
 
 
 @dataclass(frozen=True)
@@ -262,9 +263,9 @@ class Engagement(_Group):
                   "doc": "(time fraction, travel fraction) points, PCHIP between them"})
 
     def _check(self) -> None:
-        _check_curve("engagement.release_profile", self.release_profile, "time fraction")
         object.__setattr__(self, "release_profile",
-                           tuple(tuple(map(float, p)) for p in self.release_profile))
+                           _check_curve("engagement.release_profile", self.release_profile,
+                                        "time fraction"))
 
 
 @dataclass(frozen=True)
@@ -331,7 +332,8 @@ class SolverOptions(_Group):
                                  f"t_end x rate must be <= 5e7 samples (t_end = {self.t_end} s)")
 
 
-def _check_curve(name: str, points: Any, xname: str) -> None:
+def _check_curve(name: str, points: Any, xname: str) -> tuple[tuple[float, float], ...]:
+    """Validate a monotone (x, y) curve from (0, 0) to (1, 1); return it as float pairs."""
     try:
         arr = np.array(points, dtype=float)
     except (TypeError, ValueError):
@@ -351,6 +353,7 @@ def _check_curve(name: str, points: Any, xname: str) -> None:
                                  f"must be monotone: fraction {y[i]} < previous {y[i - 1]}")
     if y[0] != 0.0 or y[-1] != 1.0:
         raise ParameterError(name, points, "fraction must run from 0 at the start to 1 at the end")
+    return tuple((float(a), float(b)) for a, b in arr)
 
 
 _GROUPS = {
