@@ -31,6 +31,7 @@ target_include_directories(clutchjudder_core PUBLIC cpp)
 target_link_libraries(clutchjudder_core PUBLIC
   Eigen3::Eigen
   SUNDIALS::cvodes_static
+  SUNDIALS::arkode_static
   SUNDIALS::nvecserial_static
   SUNDIALS::sunlinsoldense_static
   SUNDIALS::sunmatrixdense_static

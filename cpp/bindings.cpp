@@ -100,8 +100,10 @@ Engagement& thread_engagement() {
 }
 
 RunOptions run_options(double rtol, double atol, long max_steps, long max_events, double max_step,
-                       int max_order, bool stability_limit_detection) {
+                       int max_order, bool stability_limit_detection, int method) {
+  if (method < MethodBdf || method > MethodAuto) throw std::invalid_argument("method: 0, 1 or 2");
   RunOptions opt;
+  opt.method = method;
   opt.rtol = rtol;
   opt.atol = atol;
   opt.max_steps = max_steps;
@@ -114,14 +116,14 @@ RunOptions run_options(double rtol, double atol, long max_steps, long max_events
 
 py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_out, double rtol,
              double atol, long max_steps, long max_events, double max_step, int max_order,
-             bool stability_limit_detection) {
+             bool stability_limit_detection, int method) {
   if (y0_absolute.size() != 2 * kBodies)
     throw std::invalid_argument("initial state: expected 7 speeds then 7 angles");
   const State y0 = state_from_absolute(y0_absolute.data(), y0_absolute.data() + kBodies);
   const int n = static_cast<int>(t_out.size());
   py::array_t<double> out({std::max(n, 0), static_cast<int>(kColumns)});
   const RunOptions opt = run_options(rtol, atol, max_steps, max_events, max_step, max_order,
-                                     stability_limit_detection);
+                                     stability_limit_detection, method);
   RunStatus st;
   {
     const double* t = t_out.data();
@@ -147,6 +149,7 @@ py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_ou
   stats["nonlinear_convergence_failures"] = s.nonlin_conv_fails;
   stats["root_function_evals"] = s.root_evals;
   stats["restarts"] = s.restarts;
+  stats["explicit_steps"] = s.explicit_steps;
   stats["last_step"] = s.last_step;
   py::dict r;
   r["flag"] = st.flag;
@@ -163,7 +166,7 @@ py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_ou
 py::dict batch(const py::list& models, const Array& y0_absolute, const Array& t_out,
                const Array& travel_per_radian, double rtol, double atol, long max_steps,
                long max_events, double max_step, int max_order, bool stability_limit_detection,
-               int threads, int trace_stride) {
+               int method, int threads, int trace_stride) {
   const std::size_t n = models.size();
   if (static_cast<std::size_t>(y0_absolute.size()) != n * 2 * kBodies)
     throw std::invalid_argument("y0: expected one row of 7 speeds and 7 angles per model");
@@ -178,7 +181,7 @@ py::dict batch(const py::list& models, const Array& y0_absolute, const Array& t_
   }
   const std::vector<double> t(t_out.data(), t_out.data() + t_out.size());
   const RunOptions opt = run_options(rtol, atol, max_steps, max_events, max_step, max_order,
-                                     stability_limit_detection);
+                                     stability_limit_detection, method);
   BatchOutput out;
   {
     py::gil_scoped_release nogil;
@@ -330,12 +333,14 @@ PYBIND11_MODULE(_core, mod) {
   mod.def("run_batch", &batch, py::arg("models"), py::arg("y0"), py::arg("t_out"),
           py::arg("travel_per_radian"), py::arg("rtol"), py::arg("atol"), py::arg("max_steps"),
           py::arg("max_events"), py::arg("max_step"), py::arg("max_order"),
-          py::arg("stability_limit_detection"), py::arg("threads"), py::arg("trace_stride") = 0,
+          py::arg("stability_limit_detection"), py::arg("method"), py::arg("threads"),
+          py::arg("trace_stride") = 0,
           "Simulate many engagements on a pool of native threads (GIL released); returns the "
           "metrics of each sample, its flag and message, and optional decimated rows.");
   mod.def("run", &run, py::arg("model"), py::arg("y0"), py::arg("t_out"), py::arg("rtol"),
           py::arg("atol"), py::arg("max_steps"), py::arg("max_events"), py::arg("max_step"),
           py::arg("max_order") = 5, py::arg("stability_limit_detection") = false,
+          py::arg("method") = static_cast<int>(MethodAuto),
           "Integrate one engagement; returns a dict with the output rows, events, stats and "
           "the CVODE flag. Releases the GIL.");
 }

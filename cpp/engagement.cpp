@@ -1,5 +1,7 @@
 #include "engagement.hpp"
 
+#include <arkode/arkode.h>
+#include <arkode/arkode_erkstep.h>
 #include <cvodes/cvodes.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
@@ -152,50 +154,93 @@ void error_handler(int, const char* func, const char*, const char* msg, SUNErrCo
   *last = std::string(func ? func : "") + ": " + (msg ? msg : "");
 }
 
-}  // namespace
+int erk_rhs_cb(sunrealtype t, N_Vector y, N_Vector ydot, void* data) {
+  // State and the two dissipated energies integrated together (ARKODE has no quadratures).
+  const auto* u = static_cast<const UserData*>(data);
+  const double* yy = N_VGetArrayPointer(y);
+  double* dy = N_VGetArrayPointer(ydot);
+  rhs(*u->model, u->mode, t, yy, dy);
+  dissipation(*u->model, u->mode, t, yy, dy + kStates);
+  for (int i = 0; i < kStates + 2; ++i)
+    if (!std::isfinite(dy[i])) return 1;
+  return 0;
+}
 
-struct Engagement::Impl {
-  std::string last_message;
-  std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter> ctx;
-  std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y, q;
-  std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter> A;
-  std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, SolverDeleter> LS;
-  std::unique_ptr<void, CvodeDeleter> mem;
-  UserData ud;
-  int n_roots = -1;
-  std::array<int, kFixedRoots + kMaxDamperBreaks> root_info{};
+struct ArkodeDeleter { void operator()(void* mem) const { ARKodeFree(&mem); } };
 
-  Impl() {
-    SUNContext c = nullptr;
-    if (SUNContext_Create(SUN_COMM_NULL, &c) != 0 || !c) throw std::runtime_error("SUNContext_Create failed");
-    ctx.reset(c);
-    // Keep CVODE's messages for the exception instead of printing them on stderr.
-    SUNContext_ClearErrHandlers(c);
-    SUNContext_PushErrHandler(c, error_handler, &last_message);
-    // CVODE's warnings (e.g. "t + h = t") would go to stderr from every thread of a sweep;
-    // failures still reach the caller through the error handler and the return flag.
-    SUNLogger logger = nullptr;
-    if (SUNContext_GetLogger(c, &logger) == 0 && logger) SUNLogger_SetWarningFile(logger, nullptr);
-    y.reset(N_VNew_Serial(kStates, c));
-    q.reset(N_VNew_Serial(2, c));
-    A.reset(SUNDenseMatrix(kStates, kStates, c));
-    LS.reset(SUNLinSol_Dense(y.get(), A.get(), c));
-    mem.reset(CVodeCreate(CV_BDF, c));
-    if (!y || !q || !A || !LS || !mem) throw std::runtime_error("SUNDIALS allocation failed");
-    N_VConst(0.0, y.get());
-    N_VConst(0.0, q.get());
-    int flag = CVodeInit(mem.get(), rhs_cb, 0.0, y.get());
-    if (flag == 0) flag = CVodeQuadInit(mem.get(), quad_cb, q.get());
-    if (flag == 0) flag = CVodeSetLinearSolver(mem.get(), LS.get(), A.get());
-    if (flag == 0) flag = CVodeSetJacFn(mem.get(), jac_cb);
-    if (flag == 0) flag = CVodeSetUserData(mem.get(), &ud);
-    if (flag == 0) flag = CVodeSetNoInactiveRootWarn(mem.get());
+// One integrator for the phases between switches; the run restarts one at every switch.
+class Stepper {
+ public:
+  virtual ~Stepper() = default;
+  virtual int configure(const RunOptions& opt, int n_roots) = 0;
+  virtual int restart(double t, const double* y, const double* q) = 0;
+  virtual int advance(double tout, double tstop, long budget, double& t_ret) = 0;
+  virtual void read(double* y, double* q) = 0;  // state and energies where advance stopped
+  virtual void root_info(int* info) = 0;
+  virtual void collect(SolverStats& s) = 0;      // counters since the last restart
+  virtual std::string flag_name(int flag) const = 0;
+};
+
+// CVODES BDF with the analytic Jacobian: for the stiff Karnopp band.
+class BdfStepper final : public Stepper {
+ public:
+  BdfStepper(SUNContext c, UserData* ud) {
+    y_.reset(N_VNew_Serial(kStates, c));
+    q_.reset(N_VNew_Serial(2, c));
+    A_.reset(SUNDenseMatrix(kStates, kStates, c));
+    LS_.reset(SUNLinSol_Dense(y_.get(), A_.get(), c));
+    mem_.reset(CVodeCreate(CV_BDF, c));
+    if (!y_ || !q_ || !A_ || !LS_ || !mem_) throw std::runtime_error("SUNDIALS allocation failed");
+    N_VConst(0.0, y_.get());
+    N_VConst(0.0, q_.get());
+    void* m = mem_.get();
+    int flag = CVodeInit(m, rhs_cb, 0.0, y_.get());
+    if (flag == 0) flag = CVodeQuadInit(m, quad_cb, q_.get());
+    if (flag == 0) flag = CVodeSetLinearSolver(m, LS_.get(), A_.get());
+    if (flag == 0) flag = CVodeSetJacFn(m, jac_cb);
+    if (flag == 0) flag = CVodeSetUserData(m, ud);
+    if (flag == 0) flag = CVodeSetNoInactiveRootWarn(m);
     if (flag != 0) throw std::runtime_error("CVODE set-up failed: " + flag_name(flag));
   }
-
-  // Counters since the last (re)initialisation, added to the run's totals.
-  void collect(SolverStats& s) {
-    void* m = mem.get();
+  int configure(const RunOptions& opt, int n_roots) override {
+    void* m = mem_.get();
+    int flag = CVodeReInit(m, 0.0, y_.get());  // CVodeRootInit and the options need a live problem
+    if (flag == 0 && n_roots != n_roots_) {
+      flag = CVodeRootInit(m, n_roots, roots_cb);
+      n_roots_ = n_roots;
+    }
+    if (flag == 0) flag = CVodeSStolerances(m, opt.rtol, opt.atol);
+    if (flag == 0) flag = CVodeQuadSStolerances(m, opt.rtol, opt.atol);
+    if (flag == 0) flag = CVodeSetQuadErrCon(m, SUNFALSE);
+    if (flag == 0) flag = CVodeSetMaxStep(m, opt.max_step > 0 ? opt.max_step : 0.0);
+    if (flag == 0) flag = CVodeSetMaxOrd(m, opt.max_order);
+    if (flag == 0) flag = CVodeSetStabLimDet(m, opt.stability_limit_detection ? SUNTRUE : SUNFALSE);
+    return flag;
+  }
+  int restart(double t, const double* y, const double* q) override {
+    std::copy(y, y + kStates, N_VGetArrayPointer(y_.get()));
+    std::copy(q, q + 2, N_VGetArrayPointer(q_.get()));
+    int flag = CVodeReInit(mem_.get(), t, y_.get());
+    if (flag == 0) flag = CVodeQuadReInit(mem_.get(), q_.get());
+    return flag;
+  }
+  int advance(double tout, double tstop, long budget, double& t_ret) override {
+    CVodeSetStopTime(mem_.get(), tstop);
+    CVodeSetMaxNumSteps(mem_.get(), std::max(1L, budget));
+    const int flag = CVode(mem_.get(), tout, y_.get(), &t_ret, CV_NORMAL);
+    if (flag >= 0) {
+      double tq = t_ret;
+      CVodeGetQuad(mem_.get(), &tq, q_.get());
+    }
+    return flag;
+  }
+  void read(double* y, double* q) override {
+    std::copy(N_VGetArrayPointer(y_.get()), N_VGetArrayPointer(y_.get()) + kStates, y);
+    std::copy(N_VGetArrayPointer(q_.get()), N_VGetArrayPointer(q_.get()) + 2, q);
+  }
+  void root_info(int* info) override { CVodeGetRootInfo(mem_.get(), info); }
+  void collect(SolverStats& s) override {
+    void* m = mem_.get();
     long v = 0;
     CVodeGetNumSteps(m, &v); s.steps += v;
     CVodeGetNumRhsEvals(m, &v); s.rhs_evals += v;
@@ -209,11 +254,128 @@ struct Engagement::Impl {
     CVodeGetLastStep(m, &h);
     if (h > 0) s.last_step = h;
   }
+  std::string flag_name(int flag) const override {
+    char* name = CVodeGetReturnFlagName(flag);  // malloc'd by SUNDIALS
+    std::string s = name ? name : "UNKNOWN";
+    std::free(name);
+    return s;
+  }
 
-  int restart(double t) {
-    int flag = CVodeReInit(mem.get(), t, y.get());
-    if (flag == 0) flag = CVodeQuadReInit(mem.get(), q.get());
+ private:
+  std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y_, q_;
+  std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter> A_;
+  std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, SolverDeleter> LS_;
+  std::unique_ptr<void, CvodeDeleter> mem_;
+  int n_roots_ = -1;
+};
+
+// ARKODE explicit Runge-Kutta (Verner 8(7)): while slipping or stuck the model is not
+// stiff, and an explicit high-order method follows its undamped oscillatory modes (up to
+// 449 Hz) with larger steps than BDF, whose orders 3-5 are unstable near the imaginary axis.
+class ErkStepper final : public Stepper {
+ public:
+  ErkStepper(SUNContext c, UserData* ud) {
+    y_.reset(N_VNew_Serial(kStates + 2, c));
+    if (!y_) throw std::runtime_error("SUNDIALS allocation failed");
+    N_VConst(0.0, y_.get());
+    mem_.reset(ERKStepCreate(erk_rhs_cb, 0.0, y_.get(), c));
+    if (!mem_) throw std::runtime_error("ARKODE allocation failed");
+    void* m = mem_.get();
+    int flag = ERKStepSetTableNum(m, ARKODE_VERNER_13_7_8);
+    if (flag == 0) flag = ARKodeSetUserData(m, ud);
+    // Cubic Hermite output: degrees 4-5 cost extra right-hand sides at every output time
+    // (measured 20,248 against 13,873 evaluations for the paper's engagement).
+    if (flag == 0) flag = ARKodeSetInterpolantType(m, ARK_INTERP_HERMITE);
+    if (flag == 0) flag = ARKodeSetInterpolantDegree(m, 3);
+    // The step sits at the stability limit of the 449 Hz mode; a little more safety
+    // halves the rejected steps there (measured 262 -> 45, and 13,873 -> 11,815 evaluations).
+    if (flag == 0) flag = ARKodeSetSafetyFactor(m, 0.9);
+    if (flag != 0) throw std::runtime_error("ARKODE set-up failed: " + flag_name(flag));
+  }
+  int configure(const RunOptions& opt, int n_roots) override {
+    void* m = mem_.get();
+    int flag = 0;
+    if (n_roots != n_roots_) {
+      flag = ARKodeRootInit(m, n_roots, roots_cb);
+      if (flag == 0) flag = ARKodeSetNoInactiveRootWarn(m);  // needs the root functions
+      n_roots_ = n_roots;
+    }
+    if (flag == 0) flag = ARKodeSStolerances(m, opt.rtol, opt.atol);
+    if (flag == 0) flag = ARKodeSetMaxStep(m, opt.max_step > 0 ? opt.max_step : 0.0);
     return flag;
+  }
+  int restart(double t, const double* y, const double* q) override {
+    double* v = N_VGetArrayPointer(y_.get());
+    std::copy(y, y + kStates, v);
+    v[kStates] = q[0];
+    v[kStates + 1] = q[1];
+    return ERKStepReInit(mem_.get(), erk_rhs_cb, t, y_.get());
+  }
+  int advance(double tout, double tstop, long budget, double& t_ret) override {
+    ARKodeSetStopTime(mem_.get(), tstop);
+    ARKodeSetMaxNumSteps(mem_.get(), std::max(1L, budget));
+    return ARKodeEvolve(mem_.get(), tout, y_.get(), &t_ret, ARK_NORMAL);
+  }
+  void read(double* y, double* q) override {
+    const double* v = N_VGetArrayPointer(y_.get());
+    std::copy(v, v + kStates, y);
+    q[0] = v[kStates];
+    q[1] = v[kStates + 1];
+  }
+  void root_info(int* info) override { ARKodeGetRootInfo(mem_.get(), info); }
+  void collect(SolverStats& s) override {
+    void* m = mem_.get();
+    long v = 0;
+    ARKodeGetNumSteps(m, &v); s.steps += v; s.explicit_steps += v;
+    ARKodeGetNumRhsEvals(m, 0, &v); s.rhs_evals += v;
+    ARKodeGetNumErrTestFails(m, &v); s.err_test_fails += v;
+    ARKodeGetNumGEvals(m, &v); s.root_evals += v;
+    double h = 0.0;
+    ARKodeGetLastStep(m, &h);
+    if (h > 0) s.last_step = h;
+  }
+  std::string flag_name(int flag) const override {
+    char* name = ARKodeGetReturnFlagName(flag);  // malloc'd by SUNDIALS
+    std::string s = name ? name : "UNKNOWN";
+    std::free(name);
+    return s;
+  }
+
+ private:
+  std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y_;
+  std::unique_ptr<void, ArkodeDeleter> mem_;
+  int n_roots_ = -1;
+};
+
+}  // namespace
+
+struct Engagement::Impl {
+  std::string last_message;
+  std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter> ctx;
+  UserData ud;
+  std::unique_ptr<BdfStepper> bdf;
+  std::unique_ptr<ErkStepper> erk;
+  std::array<int, kFixedRoots + kMaxDamperBreaks> root_info{};
+
+  Impl() {
+    SUNContext c = nullptr;
+    if (SUNContext_Create(SUN_COMM_NULL, &c) != 0 || !c) throw std::runtime_error("SUNContext_Create failed");
+    ctx.reset(c);
+    // Keep the solvers' messages for the exception instead of printing them on stderr.
+    SUNContext_ClearErrHandlers(c);
+    SUNContext_PushErrHandler(c, error_handler, &last_message);
+    // Warnings (e.g. "t + h = t") would go to stderr from every thread of a sweep;
+    // failures still reach the caller through the error handler and the return flag.
+    SUNLogger logger = nullptr;
+    if (SUNContext_GetLogger(c, &logger) == 0 && logger) SUNLogger_SetWarningFile(logger, nullptr);
+    bdf = std::make_unique<BdfStepper>(c, &ud);
+    erk = std::make_unique<ErkStepper>(c, &ud);
+  }
+
+  // BDF for the stiff Karnopp band; otherwise what the run asks for.
+  Stepper* stepper_for(const Mode& mode, int method) {
+    if (method == MethodBdf || (method == MethodAuto && mode.friction == Band)) return bdf.get();
+    return erk.get();
   }
 };
 
@@ -226,9 +388,10 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   Impl& I = *impl_;
   I.last_message.clear();
   int row = 0;
+  Stepper* active = nullptr;
   auto fail = [&](int flag, double t) {
     st.flag = flag;
-    st.flag_name = flag_name(flag);
+    st.flag_name = (flag <= -1000 || !active) ? flag_name(flag) : active->flag_name(flag);
     st.message = I.last_message;
     st.t_reached = t;
     st.rows_filled = row;
@@ -272,24 +435,15 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
     return st;
   }
 
-  // Phase 2: CVODE from t, restarted at every switch.
-  std::copy(y.data(), y.data() + kStates, N_VGetArrayPointer(I.y.get()));
-  N_VGetArrayPointer(I.q.get())[0] = q[0];
-  N_VGetArrayPointer(I.q.get())[1] = q[1];
+  // Phase 2: integrate from t, restarting at every switch (with the stepper for the mode).
   I.ud.mode = mode_at(model, t, y.data());
-  void* mem = I.mem.get();
   const int n_roots = root_count(model);
-  int flag = I.restart(t);
-  if (flag == 0 && n_roots != I.n_roots) {
-    flag = CVodeRootInit(mem, n_roots, roots_cb);
-    I.n_roots = n_roots;
+  for (Stepper* s : {static_cast<Stepper*>(I.bdf.get()), static_cast<Stepper*>(I.erk.get())}) {
+    const int flag = s->configure(opt, n_roots);
+    if (flag != 0) { active = s; return fail(flag, t); }
   }
-  if (flag == 0) flag = CVodeSStolerances(mem, opt.rtol, opt.atol);
-  if (flag == 0) flag = CVodeQuadSStolerances(mem, opt.rtol, opt.atol);
-  if (flag == 0) flag = CVodeSetQuadErrCon(mem, SUNFALSE);
-  if (flag == 0) flag = CVodeSetMaxStep(mem, opt.max_step > 0 ? opt.max_step : 0.0);
-  if (flag == 0) flag = CVodeSetMaxOrd(mem, opt.max_order);
-  if (flag == 0) flag = CVodeSetStabLimDet(mem, opt.stability_limit_detection ? SUNTRUE : SUNFALSE);
+  active = I.stepper_for(I.ud.mode, opt.method);
+  int flag = active->restart(t, y.data(), q);
   if (flag != 0) return fail(flag, t);
 
   // Times where the clamp load changes its law: cushion contact and end of release.
@@ -299,34 +453,22 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   while (next_stop < 2 && stops[next_stop] <= t) ++next_stop;
   if (model.contact_time == t) st.events.push_back({t, EventContact, 0});
 
-  double* yv = N_VGetArrayPointer(I.y.get());
-  double* qv = N_VGetArrayPointer(I.q.get());
   SolverStats& stats = st.stats;
   while (true) {
-    std::copy(yv, yv + kStates, y.data());
-    q[0] = qv[0];
-    q[1] = qv[1];
     write_rows_until(t, I.ud.mode);
     if (row == n_out) break;
 
     const double t_stop = next_stop < 2 ? std::min(stops[next_stop], t_final) : t_final;
-    CVodeSetStopTime(mem, t_stop);
-    const long budget = opt.max_steps - stats.steps;
-    CVodeSetMaxNumSteps(mem, std::max(1L, budget));
     double t_ret = t;
-    flag = CVode(mem, t_out[row], I.y.get(), &t_ret, CV_NORMAL);
+    flag = active->advance(t_out[row], t_stop, opt.max_steps - stats.steps, t_ret);
     if (flag < 0) {
-      I.collect(stats);
-      // Keep what was reached: rows up to the failure hold the solution so far.
-      std::copy(yv, yv + kStates, y.data());
+      active->collect(stats);
+      active->read(y.data(), q);  // the rows written so far hold the solution up to here
       return fail(flag, t_ret);
     }
     t = t_ret;
-    if (flag == CV_SUCCESS) {
-      CVodeGetQuad(mem, &t_ret, I.q.get());
-      continue;
-    }
-    CVodeGetQuad(mem, &t_ret, I.q.get());
+    active->read(y.data(), q);
+    if (flag == CV_SUCCESS) continue;
     bool switched = false;
     if (flag == CV_TSTOP_RETURN) {
       if (next_stop < 2 && t >= stops[next_stop]) {
@@ -335,22 +477,21 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
         switched = true;
       }
     } else if (flag == CV_ROOT_RETURN) {
-      CVodeGetRootInfo(mem, I.root_info.data());
+      active->root_info(I.root_info.data());
       Mode& mode = I.ud.mode;
       for (int i = 0; i < n_roots; ++i) {
         const int dir = I.root_info[i];
         if (dir == 0) continue;
         if (model.exact_stick_slip && (i == 0 || i == 1)) {
           // i = 0: the slip reached zero; i = 1: the holding torque reached the capacity.
-          const int region = i == 0 ? stick_or_slip(model, mode, t, yv)
-                                    : (stuck_share(model) * shaft_torques(model, mode, yv).torque[0] > 0.0
+          const int region = i == 0 ? stick_or_slip(model, mode, t, y.data())
+                                    : (stuck_share(model) * shaft_torques(model, mode, y.data()).torque[0] > 0.0
                                            ? SlipPositive : SlipNegative);
           if (region == mode.friction) continue;
           if (region == Stuck) {
             // Lock exactly: flywheel and disc take their common, momentum-conserving speed.
             const double J0 = model.inertia[0], J1 = model.inertia[1];
-            const double w = (J0 * yv[0] + J1 * yv[1]) / (J0 + J1);
-            yv[0] = yv[1] = w;
+            y[0] = y[1] = (J0 * y[0] + J1 * y[1]) / (J0 + J1);
           }
           mode.friction = region;
           st.events.push_back({t, region == Stuck ? EventLockUp : EventSlip, region});
@@ -373,19 +514,19 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
         switched = true;
       }
       if (static_cast<long>(st.events.size()) > opt.max_events) {
-        I.collect(stats);
-        std::copy(yv, yv + kStates, y.data());
+        active->collect(stats);
         return fail(kTooManyEvents, t);
       }
     }
     if (switched || flag == CV_ROOT_RETURN) {
-      I.collect(stats);
+      active->collect(stats);
       ++stats.restarts;
-      flag = I.restart(t);
+      active = I.stepper_for(I.ud.mode, opt.method);
+      flag = active->restart(t, y.data(), q);
       if (flag != 0) return fail(flag, t);
     }
   }
-  I.collect(stats);
+  active->collect(stats);
   st.t_reached = t;
   st.rows_filled = row;
   return st;

@@ -57,7 +57,15 @@ struct Event {
 struct SolverStats {
   long steps = 0, rhs_evals = 0, jac_evals = 0, lin_setups = 0, err_test_fails = 0;
   long nonlin_iters = 0, nonlin_conv_fails = 0, root_evals = 0, restarts = 0;
+  long explicit_steps = 0;  // of steps, those taken by the explicit Runge-Kutta method
   double last_step = 0.0;
+};
+
+// How the phases between switches are integrated.
+enum Method : int {
+  MethodBdf = 0,   // CVODES BDF everywhere
+  MethodErk = 1,   // ARKODE explicit Verner 8(7) everywhere
+  MethodAuto = 2,  // BDF in the stiff Karnopp band, explicit elsewhere
 };
 
 struct RunOptions {
@@ -68,6 +76,7 @@ struct RunOptions {
   double max_step = 0.0;      // 0: no limit [s]
   int max_order = 5;          // BDF order limit, 1..5
   bool stability_limit_detection = false;  // CVODE's STALD, for lightly damped modes
+  int method = MethodAuto;
 };
 
 // Failure codes of our own, beside CVODE's negative flags.

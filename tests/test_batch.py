@@ -45,7 +45,7 @@ def test_failed_sample_is_recorded_and_others_complete():
     samples[2] = samples[2].replace(**{"solver.max_steps": 50})
     out = run_batch(samples, threads=2)
     assert list(out.ok) == [True, True, False, True]
-    assert out.flag_name[2] == "CV_TOO_MUCH_WORK" and out.flag[2] == -1
+    assert out.flag_name[2].endswith("_TOO_MUCH_WORK") and out.flag[2] == -1
     assert np.isnan(out.metrics["lockup_time_s"][2]) and 4.2 < out.t_reached[2] < 4.7
     ref = run_batch([samples[3]], threads=1)
     assert out.metrics["energy_dissipated_J"][3] == ref.metrics["energy_dissipated_J"][0]

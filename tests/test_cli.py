@@ -134,7 +134,7 @@ def test_bad_toml_value_names_the_field(tmp_path, capsys):
     (["simulate", "--params", "{tmp}/syntax.toml"], "not valid TOML"),
     (["simulate", "--params", "{tmp}/unknown.toml"], "clutch.radius"),
     (["simulate", "--rtol", "-1", "--output-rate", RATE], "solver.rtol"),
-    (["simulate", "--params", "{tmp}/budget.toml"], "CV_TOO_MUCH_WORK"),
+    (["simulate", "--params", "{tmp}/budget.toml"], "_TOO_MUCH_WORK"),
     (["simulate", "--params", "{tmp}/unknown.toml", "--reading", "as-printed"], "--reading"),
 ])
 def test_errors_are_one_line_with_exit_code_2(tmp_path, capsys, argv, fragment):

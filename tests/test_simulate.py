@@ -54,9 +54,10 @@ def test_step_budget_failure_raises_with_partial_result():
     with pytest.raises(IntegrationError) as err:
         cj.simulate(p)
     e = err.value
-    assert e.flag == "CV_TOO_MUCH_WORK" and e.code == -1
+    # the flag of the integrator that failed: CVODE's CV_* or ARKODE's ARK_* (same numbers)
+    assert e.flag in ("CV_TOO_MUCH_WORK", "ARK_TOO_MUCH_WORK") and e.code == -1
     assert p.engagement.release_time * 0.8 < e.t_reached < 5.0
-    assert "CV_TOO_MUCH_WORK" in str(e) and f"{e.t_reached:.6g}"[:4] in str(e)
+    assert e.flag in str(e) and f"{e.t_reached:.6g}"[:4] in str(e)
     part = e.partial
     assert len(part.t) > 0 and part.t[-1] <= e.t_reached
     assert np.isfinite(part.data).all()

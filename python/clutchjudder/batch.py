@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from .metrics import METRIC_NAMES
-from .parameters import ClutchParameters
+from .parameters import SOLVER_METHODS, ClutchParameters
 from .simulate import output_times
 
 __all__ = ["METRIC_NAMES", "BatchResult", "run_batch"]
@@ -42,7 +42,7 @@ class BatchResult:
 def _solver_key(p: ClutchParameters) -> tuple:
     s = p.solver
     return (s.t_end, s.output_rate_hz, s.rtol, s.atol, s.max_steps, s.max_events, s.max_step,
-            s.max_order, s.stability_limit_detection)
+            s.max_order, s.stability_limit_detection, s.method)
 
 
 def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = None,
@@ -81,7 +81,7 @@ def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = Non
         travel = np.array([params_list[i].vehicle.travel_per_input_radian for i in idx])
         raw = _core.run_batch(models, y0, t, travel, s.rtol, s.atol, int(s.max_steps),
                               int(s.max_events), s.max_step, int(s.max_order),
-                              s.stability_limit_detection, threads, stride)
+                              s.stability_limit_detection, SOLVER_METHODS[s.method], threads, stride)
         metrics[idx] = raw["metrics"]
         flag[idx] = raw["flag"]
         t_reached[idx] = raw["t_reached"]

@@ -24,7 +24,8 @@ class ParameterError(ValueError):
 class IntegrationError(RuntimeError):
     """CVODE could not finish the engagement.
 
-    ``flag`` is CVODE's flag name (for example ``"CV_TOO_MUCH_WORK"``), ``code`` its
+    ``flag`` is the failing integrator's flag name: CVODE's (``"CV_TOO_MUCH_WORK"``) in the
+    BDF phases, ARKODE's (``"ARK_TOO_MUCH_WORK"``) in the explicit ones; ``code`` its
     number, ``t_reached`` the time reached [s] and ``partial`` the :class:`Result` up to
     that time (the output samples that were reached).
     """
@@ -34,7 +35,8 @@ class IntegrationError(RuntimeError):
         self.code = code
         self.t_reached = t_reached
         self.partial = partial
-        text = f"CVODE failed with {flag} ({code}) at t = {t_reached:.9g} s"
+        solver = "ARKODE" if flag.startswith("ARK_") else "CVODE"
+        text = f"{solver} failed with {flag} ({code}) at t = {t_reached:.9g} s"
         if message:
             text += f": {message}"
         super().__init__(text)

@@ -32,6 +32,7 @@ PAPER_CUSHION_CURVE: tuple[tuple[float, float], ...] = (
     (0.6, 0.34), (0.7, 0.47), (0.8, 0.62), (0.9, 0.795), (1.0, 1.0),
 )
 FRICTION_MODELS = ("karnopp", "stick-slip")
+SOLVER_METHODS = {"bdf": 0, "erk": 1, "auto": 2}  # codes of the native core
 LINEAR_RELEASE: tuple[tuple[float, float], ...] = ((0.0, 0.0), (1.0, 1.0))
 
 
@@ -314,12 +315,18 @@ class SolverOptions(_Group):
     max_events: float = quantity(200_000, "-", "assumed",
         "switching events allowed in one run (guards against chattering)", "positive")
     max_step: float = quantity(0.0, "s", "assumed", "largest step (0: unlimited)", "nonnegative")
+    method: str = field(default="auto", metadata={
+        "unit": "-", "source": "measured (benchmarks/bench_simulate.py)",
+        "doc": "'auto': CVODES BDF in the stiff Karnopp band, ARKODE explicit Verner 8(7) "
+               "elsewhere; 'bdf' or 'erk' everywhere"})
     max_order: float = quantity(5, "-", "CVODE default", "largest BDF order, 1 to 5", "positive")
     stability_limit_detection: bool = field(default=False, metadata={
         "unit": "-", "source": "CVODE option (off: measured slower on the paper's cases)",
         "doc": "CVODE's BDF stability limit detection for lightly damped modes"})
 
     def _check(self) -> None:
+        if self.method not in SOLVER_METHODS:
+            raise ParameterError("solver.method", self.method, f"must be one of {tuple(SOLVER_METHODS)}")
         if self.max_order not in (1, 2, 3, 4, 5):
             raise ParameterError("solver.max_order", self.max_order, "must be an integer 1 to 5")
         if not isinstance(self.stability_limit_detection, bool):

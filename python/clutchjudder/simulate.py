@@ -8,7 +8,7 @@ import numpy as np
 
 from . import _core
 from .errors import IntegrationError
-from .parameters import ClutchParameters
+from .parameters import SOLVER_METHODS, ClutchParameters
 from .result import Result
 
 
@@ -45,7 +45,8 @@ def simulate(
     model = params.to_native()
     t = output_times(s.t_end, s.output_rate_hz)
     raw = _core.run(model, params.initial_state(), t, s.rtol, s.atol, int(s.max_steps),
-                    int(s.max_events), s.max_step, int(s.max_order), s.stability_limit_detection)
+                    int(s.max_events), s.max_step, int(s.max_order), s.stability_limit_detection,
+                    SOLVER_METHODS[s.method])
     rows = raw["rows"]
     result = Result(params, model, raw["output"][:rows], raw["events"], raw["stats"])
     if raw["flag"] != 0:
