@@ -352,6 +352,20 @@ inline Mode mode_at(const ModelData& m, double t, const double* y) {
   } else {
     mode.friction = w > 0.0 ? SlipPositive : (w < 0.0 ? SlipNegative : stick_or_slip(m, mode, t, y));
   }
+  // Exactly on a damper break (the unloaded damper at contact when its first stages differ)
+  // the solver cannot see the twist leave zero as a sign change: take the stage the twist is
+  // heading into, from its rate, else its acceleration, else the direction friction drives it.
+  for (int k = 0; k < m.damper.n_breaks; ++k) {
+    if (y[9] != m.damper.angle[k]) continue;
+    double heading = y[1] - y[2];
+    if (heading == 0.0) {
+      std::array<double, kStates> dy{};
+      rhs(m, mode, t, y, dy.data());
+      heading = dy[1] - dy[2];
+    }
+    if (heading == 0.0) heading = w;
+    mode.damper = heading > 0.0 ? k + 1 : k;
+  }
   return mode;
 }
 

@@ -102,3 +102,16 @@ def test_switching_functions_and_modes():
     # slipping, uncapped, damper in stage 1 of [coast-2, first stage, drive-2]
     assert NATIVE.mode_at(4.6, ys) == (1, False, 1)
     assert NATIVE.roots(4.0, ys)[2] == -200.0  # no load, no cap event before contact
+
+
+def test_damper_stage_leaving_an_exact_break_at_contact():
+    # With different first stages the unloaded damper sits exactly on its zero break at
+    # contact; the stage must follow the twist out of it (it used to stay on the coast side).
+    from clutchjudder._reference import reference_simulate
+
+    p = PAPER.replace(lining="B", **{"damper.stiffness_drive_1": 1.1 * 2.0 / DEG,
+                                     "solver.t_end": 4.9, "solver.output_rate_hz": 200.0})
+    r = cj.simulate(p)
+    assert r.column("damper_stage")[r.t > 4.25][0] == 2  # drive first stage, not coast
+    ref = reference_simulate(p, r.t, method="DOP853", rtol=1e-10, atol=1e-12)
+    assert abs(r.lockup_time - ref.lockup_time) < 1e-6
