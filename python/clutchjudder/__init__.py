@@ -28,6 +28,20 @@ from .parameters import (
 )
 from .result import Event, Result, SolverStats
 from .simulate import simulate
+from .sweep import (
+    Choice,
+    CorrelatedGroup,
+    LogNormal,
+    Normal,
+    SweepError,
+    SweepResult,
+    SweepSpec,
+    SweepSpecError,
+    TruncNormal,
+    Uniform,
+    load_sweep_spec,
+    sweep,
+)
 
 try:
     __version__ = version("clutchjudder")
@@ -39,4 +53,6 @@ __all__ = [
     "Engine", "Event", "FrictionMaterial", "Inertias", "InitialState", "IntegrationError",
     "ParameterError", "Result", "Shaft", "SolverOptions", "SolverStats", "Vehicle",
     "ModalResult", "load_parameters", "modes", "paper_parameters", "save_parameters", "simulate",
+    "Choice", "CorrelatedGroup", "LogNormal", "Normal", "SweepError", "SweepResult", "SweepSpec",
+    "SweepSpecError", "TruncNormal", "Uniform", "load_sweep_spec", "sweep",
 ]

@@ -5,6 +5,10 @@ Examples::
     clutchjudder simulate --lining B
     clutchjudder simulate --params my_clutch.toml --plot take_up.png --json take_up.json
     clutchjudder params --lining C --save my_clutch.toml
+    clutchjudder reproduce --out paper_results
+    clutchjudder stability --lining B --out stability_B
+    clutchjudder sweep examples/tolerance_sweep.toml --out tolerance_out [--resume]
+    clutchjudder sweep-report tolerance_out
 
 Bad parameters, a failed integration or an unreadable file are reported as one
 ``error: ...`` line on stderr with exit code 2.
@@ -93,6 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "it as TOML.")
     add_param_source(par)
     par.add_argument("--save", metavar="FILE.toml", help="write the parameters as TOML instead")
+    _add_sweep_parsers(sub)
+    _add_analysis_parsers(sub, add_param_source)
     return parser
 
 
@@ -265,6 +271,305 @@ def _cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---- sweeps (clutchjudder.sweep, clutchjudder.sweep_analysis) -----------------------------
+def _add_sweep_parsers(sub) -> None:
+    sw = sub.add_parser(
+        "sweep", help="run a Monte-Carlo / design-of-experiments sweep from a TOML spec",
+        description="Run the sweep of a TOML spec (see examples/): one Parquet file per "
+                    "finished chunk and sweep.json in --out; --resume continues an "
+                    "interrupted sweep without redoing finished samples.")
+    sw.add_argument("spec", metavar="SPEC.toml", help="the sweep specification")
+    sw.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    sw.add_argument("--resume", action="store_true", help="continue the sweep in DIR")
+    sw.add_argument("--threads", type=int, metavar="N",
+                    help="threads of the native batch runner (default: all CPUs; with dask: "
+                         "each worker's threads)")
+    sw.add_argument("--backend", choices=("threads", "dask"), default="threads",
+                    help="run here on threads (default) or on a dask.distributed cluster")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="with --backend dask: the scheduler to use (default: a 2-worker "
+                         "LocalCluster on 127.0.0.1)")
+    sw.add_argument("--chunk-size", type=int, metavar="N", help="samples per chunk file")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    rep = sub.add_parser(
+        "sweep-report", help="figures and a Markdown summary of a finished sweep",
+        description="Write report.md, summary.json and figures for the sweep in DIR: judder "
+                    "probability with a confidence interval, metric statistics, rank "
+                    "sensitivities (and Sobol indices for a Saltelli design).")
+    rep.add_argument("dir", metavar="DIR", help="the sweep's output folder")
+    rep.add_argument("--out", metavar="REPORT_DIR", help="report folder (default DIR/report)")
+    rep.add_argument("--metric", help="metric to analyse (default: the spec's [report] metric, "
+                                      "else judder_torque_pp_Nm)")
+    rep.add_argument("--threshold", type=float, metavar="X",
+                     help="judder threshold on the metric (default: the spec's [report] one)")
+    rep.add_argument("--below", action="store_true",
+                     help="count samples below the threshold instead of above")
+    rep.add_argument("--confidence", type=float, metavar="C", help="confidence level (0.95)")
+    rep.add_argument("--method", choices=("wilson", "clopper-pearson"),
+                     help="confidence interval (default wilson)")
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import SweepError, load_sweep_spec, sweep
+
+    try:
+        spec = load_sweep_spec(args.spec)
+    except FileNotFoundError:
+        raise _CliError(f"sweep spec not found: {args.spec}") from None
+    except IsADirectoryError:
+        raise _CliError(f"sweep spec is a directory: {args.spec}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise _CliError(f"{args.spec}: not valid TOML: {e}") from None
+    except ParameterError as e:
+        raise _CliError(f"{args.spec}: {e}") from None
+    client = None
+    if args.scheduler is not None:
+        if args.backend != "dask":
+            raise _CliError("--scheduler needs --backend dask")
+        try:
+            from distributed import Client
+        except ImportError:
+            raise _CliError("--backend dask needs dask.distributed: pip install "
+                            "'clutchjudder[dask]'") from None
+        client = Client(args.scheduler)
+    print(f"{_version_string()}: sweep {spec.name!r}, {spec.n_samples} samples, design "
+          f"{spec.design}, seed {spec.seed}, backend {args.backend}")
+    try:
+        result = sweep(spec, threads=args.threads, backend=args.backend, out=args.out,
+                       client=client, chunk_size=args.chunk_size, resume=args.resume,
+                       progress=False if args.no_progress else None)
+    except (SweepError, ValueError) as e:
+        raise _CliError(str(e)) from None
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished chunks are kept in {args.out}; continue with "
+              f"clutchjudder sweep {args.spec} --out {args.out} --resume", file=sys.stderr)
+        return 130
+    finally:
+        if client is not None:
+            client.close()
+    counts = result.status_counts()
+    rate = (result.n_run / result.elapsed_s) if result.elapsed_s else math.nan
+    print(f"ran {result.n_run} samples in {result.elapsed_s:.1f} s ({rate:.1f} samples/s); "
+          + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    print(f"wrote {args.out}; next: clutchjudder sweep-report {args.out}")
+    return 0
+
+
+def _cmd_sweep_report(args: argparse.Namespace) -> int:
+    from .sweep import SweepError
+    from .sweep_analysis import Probability, write_report
+
+    try:
+        path = write_report(args.dir, out=args.out, metric=args.metric, threshold=args.threshold,
+                            above=False if args.below else None, confidence=args.confidence,
+                            method=args.method)
+    except SweepError as e:
+        raise _CliError(str(e)) from None
+    except KeyError as e:
+        raise _CliError(str(e.args[0]) if e.args else str(e)) from None
+    except ValueError as e:
+        raise _CliError(str(e)) from None
+    summary = json.loads((path.parent / "summary.json").read_text())
+    pr = summary.get("probability")
+    if pr is not None:
+        print(Probability(**{k: (math.nan if v is None else v) for k, v in pr.items()}))
+    print(f"wrote {path}")
+    return 0
+
+
+_SWEEP_COMMANDS = {"sweep": _cmd_sweep, "sweep-report": _cmd_sweep_report}
+
+
+# ---- paper reproduction and stability (clutchjudder.reproduce, clutchjudder.stability) -------
+def _add_analysis_parsers(sub, add_param_source) -> None:
+    rep = sub.add_parser(
+        "reproduce", help="run the paper's cases and write figures, report.json and report.md",
+        description="Simulate the paper's linings A, A-const, B, C, D with the paper-7hz and "
+                    "as-printed readings and write into --out: one figure per case (layout of "
+                    "Figs. 4-8), a comparison, the mu-v curves, the stability along each "
+                    "engagement, the growth-rate check, report.json and report.md (the paper's "
+                    "claims against the model).")
+    rep.add_argument("--out", metavar="DIR", required=True, help="output folder (created)")
+    rep.add_argument("--reading", choices=STIFFNESS_READINGS, action="append",
+                     help="only this reading of Table 3 (repeatable; default both)")
+    rep.add_argument("--output-rate", type=float, default=1000.0, metavar="HZ",
+                     help="output samples per second (default 1000)")
+    rep.add_argument("--rtol", type=float, default=1e-6, metavar="X",
+                     help="relative tolerance of the paper runs (default 1e-6)")
+    rep.add_argument("--dpi", type=float, default=110, help="figure resolution (default 110)")
+    rep.add_argument("--no-figures", action="store_true", help="write only the reports")
+    ss = rep.add_mutually_exclusive_group()
+    ss.add_argument("--stick-slip", dest="stick_slip", action="store_true", default=None,
+                    help="require the exact stick-slip comparison (default: when available)")
+    ss.add_argument("--no-stick-slip", dest="stick_slip", action="store_false",
+                    help="skip the exact stick-slip comparison")
+    rep.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+
+    stab = sub.add_parser(
+        "stability", help="judder propensity: Eq. 1-2, linearised growth rates, maps, "
+                          "sensitivities",
+        description="The paper's criterion Eq. 1-2 over the slip-speed range, the linearised "
+                    "slipping driveline (growth rate and frequency of the judder mode) at some "
+                    "slip speeds, the growth along the simulated engagement and, with --out, "
+                    "the stability maps, sensitivities to the pedal release time and to clamp-"
+                    "load loss, their figures and stability.json.")
+    add_param_source(stab)
+    stab.add_argument("--clamp-load", type=float, metavar="N",
+                      help="clamp load F_n for Eq. 1-2 and the operating points [N] (default "
+                           "clutch.max_clamp_load)")
+    stab.add_argument("--damping", type=float, metavar="N_S_PER_M",
+                      help="Eq. 1-2's c: equivalent translational damping per face at the mean "
+                           "radius [N s/m] (default: the driveline's own, referred through the "
+                           "judder mode)")
+    stab.add_argument("--slip-speed", type=float, action="append", metavar="M_PER_S",
+                      help="operating point slip speed v [m/s] (repeatable; default a range)")
+    stab.add_argument("--out", metavar="DIR", help="write figures and stability.json here")
+    stab.add_argument("--no-sensitivity", action="store_true",
+                      help="skip the release-time and clamp-load sensitivities (with --out)")
+    stab.add_argument("--output-rate", type=float, default=1000.0, metavar="HZ",
+                      help="output samples per second of the simulations (default 1000)")
+    stab.add_argument("--dpi", type=float, default=110, help="figure resolution (default 110)")
+    stab.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+
+
+def _fmt_num(x: Any, spec: str) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
+        format(x, spec)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import READINGS, reproduce
+
+    readings = tuple(dict.fromkeys(args.reading)) if args.reading else READINGS
+    try:
+        rep = reproduce(args.out, output_rate_hz=args.output_rate, rtol=args.rtol,
+                        readings=readings, figures=not args.no_figures, dpi=args.dpi,
+                        stick_slip=args.stick_slip, progress=not args.quiet)
+    except OSError as e:
+        raise _CliError(f"cannot write {args.out}: {e.strerror or e}") from None
+    print(f"{_version_string()}: reproduce")
+    print()
+    rows = [("case", "lock-up [s]", "judder f [Hz]", "torque p-p [N m]", "accel p-p [m/s^2]",
+             "linear amplification")]
+    for c in rep.cases.values():
+        m = c.metrics
+        rows.append((c.key, _fmt_num(m["lockup_time_s"], ".4f"),
+                     _fmt_num(m["judder_frequency_hz"], ".2f"),
+                     _fmt_num(m["judder_torque_pp_Nm"], ".1f"),
+                     _fmt_num(m["vehicle_accel_pp_mps2"], ".2f"),
+                     _fmt_num(c.stability.total_amplification, ".3f")))
+    for line in _table(rows, "<>>>>>"):
+        print(line)
+    print()
+    print("claims (MODEL.md 8) against the model")
+    rows = [("claim", *(f"{rd}" for rd in readings))]
+    rows += [(c.id, *(c.verdicts.get(rd, "n/a") for rd in readings)) for c in rep.claims]
+    for line in _table(rows, "<" * (1 + len(readings))):
+        print(line)
+    ss = rep.report["stick_slip"]
+    print()
+    print("exact stick-slip comparison: " + ("included" if ss.get("included") else
+                                               f"skipped ({ss.get('reason')})"))
+    print(f"wrote {len(rep.files)} files to {rep.out_dir} (report.md, report.json, figures)")
+    return 0
+
+
+def _cmd_stability(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .reproduce import stderr_progress
+    from .stability import FRICTION_STATES, analyse
+
+    params = _parameters(args)
+    for name in ("clamp_load", "damping"):
+        x = getattr(args, name)
+        if x is not None and not (math.isfinite(x) and (x > 0 if name == "clamp_load" else x >= 0)):
+            raise _CliError(f"--{name.replace('_', '-')} must be finite and "
+                            f"{'> 0' if name == 'clamp_load' else '>= 0'}, got {x:g}")
+    for v in args.slip_speed or ():
+        if not (math.isfinite(v) and v >= 0):
+            raise _CliError(f"--slip-speed must be finite and >= 0, got {v:g}")
+    try:
+        rep = analyse(params, clamp_load=args.clamp_load, damping=args.damping,
+                      slip_speeds=args.slip_speed, out_dir=args.out,
+                      sensitivities=not args.no_sensitivity and args.out is not None,
+                      output_rate_hz=args.output_rate, dpi=args.dpi,
+                      progress=None if args.quiet else stderr_progress)
+    except OSError as e:
+        raise _CliError(f"cannot write {args.out}: {e.strerror or e}") from None
+    obj = rep.pop("_objects")
+    crit, es = obj["criterion"], obj["engagement"]
+    p = params
+    print(f"{_version_string()}: stability")
+    print()
+    head = [("parameter set", p.name), ("lining", f"{p.lining.name} ({p.lining.source})"),
+            ("stiffness reading", p.stiffness_reading)]
+    for line in _table(head, "<<", indent=""):
+        print(line)
+    print()
+    R, nf = p.clutch.mean_radius, p.clutch.friction_faces
+    print(f"Eq. 1-2 at F_n = {rep['clamp_load_N']:g} N with c = {rep['damping_N_s_per_m']:.4g} N s/m "
+          f"(equivalent translational damping per face at R = {R:g} m; a torsional damper c_t "
+          f"across the faces is c = c_t / ({nf:g} R^2); the driveline's own damping gives "
+          f"c_eq = {rep['equivalent_damping_N_s_per_m']:.4g} N s/m)")
+    ranges = ", ".join(f"{a:.2f}-{b:.2f} m/s" for a, b in crit.unstable_ranges) or "none"
+    rows = [("critical slope -c/F_n", f"{crit.critical_slope:.4g}", "s/m"),
+            ("unstable slip speeds (Eq. 2)", ranges,
+             f"({100 * crit.unstable_fraction:.0f} % of 0-{crit.slip_speed[-1]:.2f} m/s)"),
+            ("smallest margin dmu/dv + c/F_n", f"{float(crit.margin.min()):.4g}", "s/m")]
+    for line in _table(rows, "<><"):
+        print(line)
+    print()
+    print(f"linearised slipping driveline at F_n = {rep['clamp_load_N']:g} N (judder mode; damper "
+          "on its drive-2 stage; friction a viscous element n R^2 F_n dmu/dv)")
+    rows = [("v [m/s]", "dmu/dv [s/m]", "margin [s/m]", "friction", "c_f [N m s/rad]",
+             "growth [1/s]", "f [Hz]", "slip root [1/s]", "growth if uncapped [1/s]")]
+    for x, u in zip(obj["points"], obj["uncapped"], strict=True):
+        rows.append((f"{x.slip_speed:g}", f"{x.dmu_dv:+.4f}", f"{x.margin:+.4f}", x.friction_state,
+                     f"{x.friction_damping:+.3f}", f"{x.growth_rate:+.3f}", f"{x.frequency_hz:.3f}",
+                     _fmt_num(x.slip_root, "+.3f"), f"{u.growth_rate:+.3f}"))
+    for line in _table(rows, ">>><>>>>>"):
+        print(line)
+    if any(x.friction_state == "capped" for x in obj["points"]):
+        print(f"  (capped: the friction torque is held at the engine torque "
+              f"{p.engine.torque_cap:g} N m, so its slope does not act)")
+    print()
+    m = rep["engagement"]["metrics"]
+    print(f"along the simulated engagement (slip window {es.window[0]:.3f}-{es.window[1]:.3f} s)")
+    capped = float(np.sum(np.diff(es.t, append=es.t[-1])[es.in_window & (es.friction_state == 1)]))
+    rows = [("linear amplification exp(int Re(lambda) dt)", f"{es.total_amplification:.4g}", ""),
+            ("largest growth rate", _fmt_num(es.max_growth_rate, ".4g"), "1/s"),
+            ("time with growth > 0", f"{es.time_unstable_s:.3f}", "s"),
+            (f"time {FRICTION_STATES[1]} (M_f = M_e, no slope)", f"{capped:.3f}", "s"),
+            ("mean judder-mode frequency", _fmt_num(es.mean_frequency_hz, ".3f"), "Hz"),
+            ("first-order bound over the whole slip", f"{rep['ideal_slip_amplification']:.4g}", ""),
+            ("simulated dyn. torque p-p", _fmt_num(m["judder_torque_pp_Nm"], ".2f"), "N m"),
+            ("simulated judder frequency", _fmt_num(m["judder_frequency_hz"], ".3f"), "Hz")]
+    for line in _table(rows, "<><"):
+        print(line)
+    for s in obj["sensitivities"]:
+        print()
+        print(f"sensitivity to {s.label}")
+        sm = s.metrics
+        rows = [(s.label, "lock-up [s]", "torque p-p [N m]", "accel p-p [m/s^2]",
+                 "linear amplification")]
+        for i, v in enumerate(s.values):
+            rows.append((f"{v:g}", _fmt_num(sm["lockup_time_s"][i], ".3f"),
+                         _fmt_num(sm["judder_torque_pp_Nm"][i], ".2f"),
+                         _fmt_num(sm["vehicle_accel_pp_mps2"][i], ".3f"),
+                         _fmt_num(sm["linear_amplification"][i], ".3f")))
+        for line in _table(rows, "<>>>>"):
+            print(line)
+    if args.out:
+        print()
+        print(f"wrote {', '.join(rep['figures'] + ['stability.json'])} to {args.out}")
+    return 0
+
+
+_ANALYSIS_COMMANDS = {"reproduce": _cmd_reproduce, "stability": _cmd_stability}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 ok, 2 usage or model error)."""
     parser = build_parser()
@@ -273,6 +578,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as e:  # --help, --version and usage errors
         return e.code if isinstance(e.code, int) else (0 if e.code is None else EXIT_ERROR)
     try:
+        if args.command in _SWEEP_COMMANDS:
+            return _SWEEP_COMMANDS[args.command](args)
+        if args.command in _ANALYSIS_COMMANDS:
+            return _ANALYSIS_COMMANDS[args.command](args)
         if args.command == "simulate":
             return _cmd_simulate(args)
         return _cmd_params(args)
