@@ -189,8 +189,11 @@ def _print_summary(result, wall_s: float, out) -> None:
     for line in _table(_metric_rows(result.metrics), "<><"):
         print(line, file=out)
     print(file=out)
-    print(f"solver (CVODE BDF, rtol {p.solver.rtol:g}, atol {p.solver.atol:g})", file=out)
+    method = {"auto": "ARKODE Verner 8(7) while slipping, CVODES BDF in the Karnopp band",
+              "bdf": "CVODES BDF", "erk": "ARKODE Verner 8(7)"}[p.solver.method]
+    print(f"solver ({method}, rtol {p.solver.rtol:g}, atol {p.solver.atol:g})", file=out)
     solver = [("steps", f"{s.steps:d}"),
+              ("of them explicit", f"{s.explicit_steps:d}"),
               ("RHS evaluations", f"{s.rhs_evals:d}"),
               ("Jacobian evaluations", f"{s.jacobian_evals:d}"),
               ("error-test failures", f"{s.error_test_failures:d}"),

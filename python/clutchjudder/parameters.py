@@ -301,7 +301,7 @@ class Vehicle(_Group):
 
 @dataclass(frozen=True)
 class SolverOptions(_Group):
-    """Integration settings (CVODE BDF) and the output grid."""
+    """Integration settings (CVODES BDF and ARKODE explicit Runge-Kutta) and the output grid."""
 
     _prefix = "solver"
     t_end: float = quantity(5.0, "s", "Sec. 4.2: the 5 s engagement", "end of the simulation",
