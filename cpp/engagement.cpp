@@ -133,13 +133,17 @@ bool quiescent(const ModelData& m, const State& y) {
   return true;
 }
 
-std::string flag_name(int flag) {
-  if (flag == kTooManyEvents) return "TOO_MANY_EVENTS";
-  if (flag == kBadInput) return "BAD_INPUT";
-  char* name = CVodeGetReturnFlagName(flag);  // malloc'd by SUNDIALS
+// SUNDIALS returns its flag names as malloc'd strings for the caller to free.
+std::string take_name(char* name) {
   std::string s = name ? name : "UNKNOWN";
   std::free(name);
   return s;
+}
+
+std::string flag_name(int flag) {
+  if (flag == kTooManyEvents) return "TOO_MANY_EVENTS";
+  if (flag == kBadInput) return "BAD_INPUT";
+  return take_name(CVodeGetReturnFlagName(flag));
 }
 
 struct ContextDeleter { void operator()(SUNContext c) const { SUNContext_Free(&c); } };
@@ -254,12 +258,7 @@ class BdfStepper final : public Stepper {
     CVodeGetLastStep(m, &h);
     if (h > 0) s.last_step = h;
   }
-  std::string flag_name(int flag) const override {
-    char* name = CVodeGetReturnFlagName(flag);  // malloc'd by SUNDIALS
-    std::string s = name ? name : "UNKNOWN";
-    std::free(name);
-    return s;
-  }
+  std::string flag_name(int flag) const override { return take_name(CVodeGetReturnFlagName(flag)); }
 
  private:
   std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y_, q_;
@@ -334,12 +333,7 @@ class ErkStepper final : public Stepper {
     ARKodeGetLastStep(m, &h);
     if (h > 0) s.last_step = h;
   }
-  std::string flag_name(int flag) const override {
-    char* name = ARKodeGetReturnFlagName(flag);  // malloc'd by SUNDIALS
-    std::string s = name ? name : "UNKNOWN";
-    std::free(name);
-    return s;
-  }
+  std::string flag_name(int flag) const override { return take_name(ARKodeGetReturnFlagName(flag)); }
 
  private:
   std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y_;

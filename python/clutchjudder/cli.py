@@ -112,18 +112,7 @@ def _parameters(args: argparse.Namespace):
     if args.reading is not None:
         raise _CliError("--reading applies to the paper parameters; a --params file sets its "
                         "own stiffnesses")
-    try:
-        params = load_parameters(args.params)
-    except FileNotFoundError:
-        raise _CliError(f"parameter file not found: {args.params}") from None
-    except IsADirectoryError:
-        raise _CliError(f"parameter file is a directory: {args.params}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise _CliError(f"{args.params}: not valid TOML: {e}") from None
-    except ParameterError as e:
-        raise _CliError(f"{args.params}: {e}") from None
-    except (TypeError, ValueError, AttributeError) as e:  # wrongly shaped tables
-        raise _CliError(f"{args.params}: malformed parameter file ({e})") from None
+    params = _read_toml(load_parameters, args.params, "parameter file", malformed=True)
     if args.lining is not None:
         params = params.replace(lining=args.lining)
     return params
@@ -202,6 +191,24 @@ def _print_summary(result, wall_s: float, out) -> None:
               ("wall time", f"{wall_s * 1e3:.1f} ms")]
     for line in _table(solver, "<>"):
         print(line, file=out)
+
+
+def _read_toml(loader, path, what: str, malformed: bool = False):
+    """Load a TOML file with ``loader``; every way it can be wrong becomes one error line."""
+    try:
+        return loader(path)
+    except FileNotFoundError:
+        raise _CliError(f"{what} not found: {path}") from None
+    except IsADirectoryError:
+        raise _CliError(f"{what} is a directory: {path}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise _CliError(f"{path}: not valid TOML: {e}") from None
+    except ParameterError as e:
+        raise _CliError(f"{path}: {e}") from None
+    except (TypeError, ValueError, AttributeError) as e:  # wrongly shaped tables
+        if not malformed:
+            raise
+        raise _CliError(f"{path}: malformed {what} ({e})") from None
 
 
 def _json_ready(x: Any) -> Any:
@@ -316,16 +323,7 @@ def _add_sweep_parsers(sub) -> None:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import SweepError, load_sweep_spec, sweep
 
-    try:
-        spec = load_sweep_spec(args.spec)
-    except FileNotFoundError:
-        raise _CliError(f"sweep spec not found: {args.spec}") from None
-    except IsADirectoryError:
-        raise _CliError(f"sweep spec is a directory: {args.spec}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise _CliError(f"{args.spec}: not valid TOML: {e}") from None
-    except ParameterError as e:
-        raise _CliError(f"{args.spec}: {e}") from None
+    spec = _read_toml(load_sweep_spec, args.spec, "sweep spec")
     client = None
     if args.scheduler is not None:
         if args.backend != "dask":
