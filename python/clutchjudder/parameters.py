@@ -318,7 +318,8 @@ class SolverOptions(_Group):
     method: str = field(default="auto", metadata={
         "unit": "-", "source": "measured (benchmarks/bench_simulate.py)",
         "doc": "'auto': CVODES BDF in the stiff Karnopp band, ARKODE explicit Verner 8(7) "
-               "elsewhere; 'bdf' or 'erk' everywhere"})
+               "elsewhere; 'bdf' or 'erk' everywhere ('erk' is slow, and may run out of steps, "
+               "in a narrow Karnopp band: the band is stiff)"})
     max_order: float = quantity(5, "-", "CVODE default", "largest BDF order, 1 to 5", "positive")
     stability_limit_detection: bool = field(default=False, metadata={
         "unit": "-", "source": "CVODE option (off: measured slower on the paper's cases)",
