@@ -64,3 +64,36 @@ def test_bad_arguments():
         run_batch(_samples(1), threads=0)
     with pytest.raises(TypeError, match="params_list"):
         run_batch([{"lining": "A"}])
+
+
+def test_wide_random_inputs_never_crash_or_return_silent_nan():
+    # A fuzz over wide ranges: every sample either succeeds with finite energy and speeds,
+    # or fails with a solver flag and message; nothing raises, nothing hangs.
+    rng = np.random.default_rng(3)
+    base = cj.paper_parameters()
+    samples = []
+    while len(samples) < 40:
+        try:
+            samples.append(base.replace(
+                lining=str(rng.choice(["A", "A-const", "B", "C", "D"])),
+                **{"clutch.max_clamp_load": float(rng.uniform(50, 20000)),
+                   "clutch.karnopp_band": float(10 ** rng.uniform(-3, 0.5)),
+                   "engine.torque_cap": float(rng.uniform(5, 600)),
+                   "engagement.release_time": float(rng.uniform(0.05, 8)),
+                   "initial.flywheel_speed": float(rng.uniform(-150, 250)),
+                   "initial.driven_speed": float(rng.uniform(-50, 100)),
+                   "clutch.friction_model": str(rng.choice(["karnopp", "stick-slip"])),
+                   "solver.method": str(rng.choice(["auto", "bdf"])),
+                   "compliances.tyres.damping": float(rng.uniform(0, 50)),
+                   "solver.t_end": float(rng.uniform(0.5, 8)),
+                   "solver.output_rate_hz": 100.0, "solver.max_steps": 200000.0}))
+        except cj.ParameterError:
+            continue  # e.g. a polynomial lining with mu < 0 in a wide slip range: rejected
+    out = run_batch(samples, threads=2)
+    for i in range(len(samples)):
+        if out.ok[i]:
+            assert np.isfinite(out.metrics["energy_dissipated_J"][i])
+            assert np.isfinite(out.metrics["final_speed_rpm"][i])
+        else:
+            assert out.flag_name[i] != "CV_SUCCESS" and out.message[i]
+    assert out.ok.mean() > 0.9
