@@ -24,6 +24,7 @@ message(STATUS "SUNDIALS ${SUNDIALS_VERSION} from ${SUNDIALS_DIR}; Eigen ${Eigen
 # The native core: no Python headers here.
 add_library(clutchjudder_core STATIC
   cpp/engagement.cpp
+  cpp/runge_kutta.cpp
   cpp/metrics.cpp
   cpp/batch.cpp
   cpp/sundials_binding_stubs.cpp)

@@ -1,7 +1,9 @@
 #include "engagement.hpp"
 
+#include "runge_kutta.hpp"
+
 #include <arkode/arkode.h>
-#include <arkode/arkode_erkstep.h>
+#include <arkode/arkode_butcher_erk.h>
 #include <cvodes/cvodes.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
@@ -70,17 +72,10 @@ int jac_cb(sunrealtype t, N_Vector y, N_Vector, SUNMatrix J, void* data, N_Vecto
   return 0;
 }
 
-// Power dissipated in the clutch and in the viscous dampers [W].
 void dissipation(const ModelData& m, const Mode& mode, double t, const double* y, double* p) {
   double fn, dfn;
   clamp_load(m, t, fn, dfn);
-  const double w = y[0] - y[1];
-  p[0] = friction_at(m, mode, y, fn, shaft_torques(m, mode, y)).torque * w;
-  p[1] = 0.0;
-  for (int j = 0; j < kTwists; ++j) {
-    const double dw = y[j + 1] - y[j + 2];
-    p[1] += m.damping[j] * dw * dw;
-  }
+  dissipated_power(m, y, friction_at(m, mode, y, fn, shaft_torques(m, mode, y)).torque, p);
 }
 
 int quad_cb(sunrealtype t, N_Vector y, N_Vector qdot, void* data) {
@@ -158,20 +153,6 @@ void error_handler(int, const char* func, const char*, const char* msg, SUNErrCo
   *last = std::string(func ? func : "") + ": " + (msg ? msg : "");
 }
 
-int erk_rhs_cb(sunrealtype t, N_Vector y, N_Vector ydot, void* data) {
-  // State and the two dissipated energies integrated together (ARKODE has no quadratures).
-  const auto* u = static_cast<const UserData*>(data);
-  const double* yy = N_VGetArrayPointer(y);
-  double* dy = N_VGetArrayPointer(ydot);
-  rhs(*u->model, u->mode, t, yy, dy);
-  dissipation(*u->model, u->mode, t, yy, dy + kStates);
-  for (int i = 0; i < kStates + 2; ++i)
-    if (!std::isfinite(dy[i])) return 1;
-  return 0;
-}
-
-struct ArkodeDeleter { void operator()(void* mem) const { ARKodeFree(&mem); } };
-
 // One integrator for the phases between switches; the run restarts one at every switch.
 class Stepper {
  public:
@@ -183,6 +164,8 @@ class Stepper {
   virtual void root_info(int* info) = 0;
   virtual void collect(SolverStats& s) = 0;      // counters since the last restart
   virtual std::string flag_name(int flag) const = 0;
+  // Text for a failure the integrator did not report through SUNDIALS' error handler.
+  virtual std::string failure_message(int) const { return ""; }
 };
 
 // CVODES BDF with the analytic Jacobian: for the stiff Karnopp band.
@@ -268,77 +251,82 @@ class BdfStepper final : public Stepper {
   int n_roots_ = -1;
 };
 
-// ARKODE explicit Runge-Kutta (Verner 8(7)): while slipping or stuck the model is not
-// stiff, and an explicit high-order method follows its undamped oscillatory modes (up to
-// 449 Hz) with larger steps than BDF, whose orders 3-5 are unstable near the imaginary axis.
+// The model as the explicit integrator sees it: the 14 states and the two dissipated
+// energies, integrated together.
+using ErkState = Eigen::Matrix<double, kStates + 2, 1>;
+
+struct ErkSystem {
+  const UserData* u;
+  bool rhs(double t, const ErkState& y, ErkState& dy) const {
+    clutchjudder::rhs(*u->model, u->mode, t, y.data(), dy.data(), dy.data() + kStates);
+    return dy.allFinite();
+  }
+  void roots(double t, const ErkState& y, double* g) const {
+    clutchjudder::roots(*u->model, u->mode, t, y.data(), g);
+  }
+};
+
+// Explicit Verner 8(7) (ARKODE's table, our fixed-size integrator, runge_kutta.hpp): while
+// slipping or stuck the model is not stiff, and an explicit high-order method follows its
+// undamped oscillatory modes (up to 449 Hz) with larger steps than BDF, whose orders 3-5 are
+// unstable near the imaginary axis.
 class ErkStepper final : public Stepper {
  public:
-  ErkStepper(SUNContext c, UserData* ud) {
-    y_.reset(N_VNew_Serial(kStates + 2, c));
-    if (!y_) throw std::runtime_error("SUNDIALS allocation failed");
-    N_VConst(0.0, y_.get());
-    mem_.reset(ERKStepCreate(erk_rhs_cb, 0.0, y_.get(), c));
-    if (!mem_) throw std::runtime_error("ARKODE allocation failed");
-    void* m = mem_.get();
-    int flag = ERKStepSetTableNum(m, ARKODE_VERNER_13_7_8);
-    if (flag == 0) flag = ARKodeSetUserData(m, ud);
-    // Cubic Hermite output: degrees 4-5 cost extra right-hand sides at every output time
-    // (measured 20,248 against 13,873 evaluations for the paper's engagement).
-    if (flag == 0) flag = ARKodeSetInterpolantType(m, ARK_INTERP_HERMITE);
-    if (flag == 0) flag = ARKodeSetInterpolantDegree(m, 3);
-    // The step sits at the stability limit of the 449 Hz mode; a little more safety
-    // halves the rejected steps there (measured 262 -> 45, and 13,873 -> 11,815 evaluations).
-    if (flag == 0) flag = ARKodeSetSafetyFactor(m, 0.9);
-    if (flag != 0) throw std::runtime_error("ARKODE set-up failed: " + flag_name(flag));
-  }
+  explicit ErkStepper(UserData* ud)
+      : sys_{ud}, rk_(explicit_tableau(ARKODE_VERNER_13_7_8), sys_) {}
   int configure(const RunOptions& opt, int n_roots) override {
-    void* m = mem_.get();
-    int flag = 0;
-    if (n_roots != n_roots_) {
-      flag = ARKodeRootInit(m, n_roots, roots_cb);
-      if (flag == 0) flag = ARKodeSetNoInactiveRootWarn(m);  // needs the root functions
-      n_roots_ = n_roots;
-    }
-    if (flag == 0) flag = ARKodeSStolerances(m, opt.rtol, opt.atol);
-    if (flag == 0) flag = ARKodeSetMaxStep(m, opt.max_step > 0 ? opt.max_step : 0.0);
-    return flag;
+    rk_.set_tolerances(opt.rtol, opt.atol, opt.max_step);
+    rk_.set_root_count(n_roots);
+    n_roots_ = n_roots;
+    return 0;
   }
   int restart(double t, const double* y, const double* q) override {
-    double* v = N_VGetArrayPointer(y_.get());
-    std::copy(y, y + kStates, v);
+    ErkState v;
+    std::copy(y, y + kStates, v.data());
     v[kStates] = q[0];
     v[kStates + 1] = q[1];
-    return ERKStepReInit(mem_.get(), erk_rhs_cb, t, y_.get());
+    return rk_.restart(t, v);
   }
   int advance(double tout, double tstop, long budget, double& t_ret) override {
-    ARKodeSetStopTime(mem_.get(), tstop);
-    ARKodeSetMaxNumSteps(mem_.get(), std::max(1L, budget));
-    return ARKodeEvolve(mem_.get(), tout, y_.get(), &t_ret, ARK_NORMAL);
+    const int flag = rk_.advance(tout, tstop, std::max(1L, budget), t_ret);
+    switch (flag) {
+      case RkSuccess: return CV_SUCCESS;
+      case RkStopReached: return CV_TSTOP_RETURN;
+      case RkRootFound: return CV_ROOT_RETURN;
+      default: return flag;  // ARKODE's numbering
+    }
   }
   void read(double* y, double* q) override {
-    const double* v = N_VGetArrayPointer(y_.get());
-    std::copy(v, v + kStates, y);
+    const ErkState& v = rk_.read();
+    std::copy(v.data(), v.data() + kStates, y);
     q[0] = v[kStates];
     q[1] = v[kStates + 1];
   }
-  void root_info(int* info) override { ARKodeGetRootInfo(mem_.get(), info); }
+  void root_info(int* info) override { std::copy_n(rk_.root_info().begin(), n_roots_, info); }
   void collect(SolverStats& s) override {
-    void* m = mem_.get();
-    long v = 0;
-    ARKodeGetNumSteps(m, &v); s.steps += v; s.explicit_steps += v;
-    ARKodeGetNumRhsEvals(m, 0, &v); s.rhs_evals += v;
-    ARKodeGetNumErrTestFails(m, &v); s.err_test_fails += v;
-    ARKodeGetNumGEvals(m, &v); s.root_evals += v;
-    double h = 0.0;
-    ARKodeGetLastStep(m, &h);
-    if (h > 0) s.last_step = h;
+    const RkCounters& c = rk_.counters();
+    s.steps += c.steps;
+    s.explicit_steps += c.steps;
+    s.rhs_evals += c.rhs_evals;
+    s.err_test_fails += c.error_test_fails;
+    s.root_evals += c.root_evals;
+    if (c.last_step > 0) s.last_step = c.last_step;
   }
   std::string flag_name(int flag) const override { return take_name(ARKodeGetReturnFlagName(flag)); }
+  std::string failure_message(int flag) const override {
+    switch (flag) {
+      case RkTooMuchWork: return "explicit Runge-Kutta: the step budget (solver.max_steps) ran out";
+      case RkErrorFailure:
+        return "explicit Runge-Kutta: repeated error test failures or a step too small for the time";
+      case RkRepeatedRhsError: return "explicit Runge-Kutta: the right-hand side kept giving non-finite values";
+      default: return "";
+    }
+  }
 
  private:
-  std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y_;
-  std::unique_ptr<void, ArkodeDeleter> mem_;
-  int n_roots_ = -1;
+  ErkSystem sys_;
+  ExplicitRk<kStates + 2, ErkSystem, kFixedRoots + kMaxDamperBreaks> rk_;
+  int n_roots_ = 0;
 };
 
 }  // namespace
@@ -363,12 +351,13 @@ struct Engagement::Impl {
     SUNLogger logger = nullptr;
     if (SUNContext_GetLogger(c, &logger) == 0 && logger) SUNLogger_SetWarningFile(logger, nullptr);
     bdf = std::make_unique<BdfStepper>(c, &ud);
-    erk = std::make_unique<ErkStepper>(c, &ud);
+    erk = std::make_unique<ErkStepper>(&ud);
   }
 
-  // BDF for the stiff Karnopp band; otherwise what the run asks for.
-  Stepper* stepper_for(const Mode& mode, int method) {
-    if (method == MethodBdf || (method == MethodAuto && mode.friction == Band)) return bdf.get();
+  // BDF for a stiff Karnopp band (band_is_stiff); otherwise what the run asks for.
+  Stepper* stepper_for(const Mode& mode, int method, bool stiff_band) {
+    if (method == MethodBdf || (method == MethodAuto && mode.friction == Band && stiff_band))
+      return bdf.get();
     return erk.get();
   }
 };
@@ -386,7 +375,7 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   auto fail = [&](int flag, double t) {
     st.flag = flag;
     st.flag_name = (flag <= -1000 || !active) ? flag_name(flag) : active->flag_name(flag);
-    st.message = I.last_message;
+    st.message = I.last_message.empty() && active ? active->failure_message(flag) : I.last_message;
     st.t_reached = t;
     st.rows_filled = row;
     return st;
@@ -396,6 +385,7 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
     if (!(t_out[k] > t_out[k - 1])) return fail(kBadInput, t_out[0]);
 
   I.ud.model = &model;
+  const bool stiff_band = band_is_stiff(model);
   double t = t_out[0];
   const double t_final = t_out[n_out - 1];
   State y = y0;
@@ -436,7 +426,7 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
     const int flag = s->configure(opt, n_roots);
     if (flag != 0) { active = s; return fail(flag, t); }
   }
-  active = I.stepper_for(I.ud.mode, opt.method);
+  active = I.stepper_for(I.ud.mode, opt.method, stiff_band);
   int flag = active->restart(t, y.data(), q);
   if (flag != 0) return fail(flag, t);
 
@@ -515,7 +505,7 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
     if (switched || flag == CV_ROOT_RETURN) {
       active->collect(stats);
       ++stats.restarts;
-      active = I.stepper_for(I.ud.mode, opt.method);
+      active = I.stepper_for(I.ud.mode, opt.method, stiff_band);
       flag = active->restart(t, y.data(), q);
       if (flag != 0) return fail(flag, t);
     }

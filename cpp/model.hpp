@@ -237,8 +237,20 @@ inline FrictionState friction_at(const ModelData& m, const Mode& mode, const dou
   return f;
 }
 
-// Equations of motion (MODEL.md 6).
-inline void rhs(const ModelData& m, const Mode& mode, double t, const double* y, double* dy) {
+// Power dissipated in the clutch, M_f (w0 - w1), and in the viscous dampers, sum c dw^2 [W]:
+// the sinks of the energy balance, integrated alongside the state.
+inline void dissipated_power(const ModelData& m, const double* y, double friction_torque, double* p) {
+  p[0] = friction_torque * (y[0] - y[1]);
+  p[1] = 0.0;
+  for (int j = 0; j < kTwists; ++j) {
+    const double dw = y[j + 1] - y[j + 2];
+    p[1] += m.damping[j] * dw * dw;
+  }
+}
+
+// Equations of motion (MODEL.md 6); with `power`, also the dissipated power at the same point.
+inline void rhs(const ModelData& m, const Mode& mode, double t, const double* y, double* dy,
+                double* power = nullptr) {
   double fn, dfn;
   clamp_load(m, t, fn, dfn);
   const Torques T = shaft_torques(m, mode, y);
@@ -250,6 +262,7 @@ inline void rhs(const ModelData& m, const Mode& mode, double t, const double* y,
   dy[7] = y[0];
   dy[8] = y[1];
   for (int j = 0; j < kTwists; ++j) dy[9 + j] = y[j + 1] - y[j + 2];
+  if (power) dissipated_power(m, y, f.torque, power);
 }
 
 // Analytic Jacobian d(rhs)/dy for the same mode.
@@ -325,6 +338,43 @@ inline void roots(const ModelData& m, const Mode& mode, double t, const double* 
   // Before contact there is no load: keep g2 strictly negative so no cap event fires.
   g[2] = fn > 0.0 ? m.friction_faces * m.mean_radius * mu * fn - m.torque_cap : -m.torque_cap;
   for (int k = 0; k < m.damper.n_breaks; ++k) g[kFixedRoots + k] = y[9] - m.damper.angle[k];
+}
+
+// Is the Karnopp band too stiff for an explicit method? In the band the friction is a
+// viscous coupling s = edge / w0 between flywheel and disc (Eq. 7), a real eigenvalue near
+// -s (1/J0 + 1/J1) that holds an explicit step below ~6 / that; BDF instead takes ~30 steps per
+// period of the fastest undamped mode, which it must follow. Measured crossover
+// (benchmarks/bench_simulate.py --band-crossover, lining B): explicit Verner 8(7) is the faster
+// while |lambda| / omega_fast <= 20 (paper band: 11.6, 2.3 against 3.3 ms).
+constexpr double kExplicitBandLimit = 20.0;
+
+// Largest band coupling eigenvalue over the engagement [1/s]: the edge torque is at most
+// min(M_e, faces R mu(R w0) F_max).
+inline double band_eigenvalue(const ModelData& m) {
+  double mu, dmu;
+  m.friction.eval(m.mean_radius * m.band_speed, mu, dmu);
+  const double edge = std::fmin(m.torque_cap, m.friction_faces * m.mean_radius * mu * m.max_clamp_load);
+  return edge / m.band_speed * (1.0 / m.inertia[0] + 1.0 / m.inertia[1]);
+}
+
+// Angular frequency of the stiffest spring between its two bodies alone [rad/s]: an estimate
+// of the fastest mode (442 Hz in the paper, against 449 Hz from the modal analysis).
+inline double fastest_spring_frequency(const ModelData& m) {
+  double w2 = 0.0;
+  for (int j = 0; j < kTwists; ++j) {
+    double k = 0.0;
+    if (j == 0) {
+      for (int s = 0; s <= m.damper.n_breaks; ++s) k = std::fmax(k, m.damper.stiffness[s]);
+    } else {
+      k = m.shaft_stiffness[j - 1];
+    }
+    w2 = std::fmax(w2, k * (1.0 / m.inertia[j + 1] + 1.0 / m.inertia[j + 2]));
+  }
+  return std::sqrt(w2);
+}
+
+inline bool band_is_stiff(const ModelData& m) {
+  return band_eigenvalue(m) > kExplicitBandLimit * fastest_spring_frequency(m);
 }
 
 // Exact model at zero slip: stuck if the holding torque is within the static capacity,

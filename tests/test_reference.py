@@ -9,10 +9,11 @@ Radau at rtol 1e-12 to 6e-9 rad/s and with itself at rtol 1e-13 to 2e-8 rad/s, i
 Error bounds are in units of the requested rtol. The global error of an undamped
 oscillator grows with the number of cycles, and the 449 Hz hub-gearbox mode runs ~350
 cycles between contact and t_end, so the global/local ratio is large: at rtol 1e-6,
-atol 1e-10 the measured max|speed error| / (rtol max|speed|) was 342 (A), 569 (B),
-1312 (A as-printed), 59 (A damped), 14 (B coasting, damped), and the worst twist ratio
-(the input shaft, i.e. the 449 Hz mode) 1005, 1593, 3725, 173, 82. The bounds below leave
-3-4x margin over the worst case, and test_error_bounds_catch_wrong_terms shows that each of them still
+atol 1e-10 the measured max|speed error| / (rtol max|speed|) was, for the default method
+(explicit Verner 8(7)), 41 (A), 28 (B), 28 (A as-printed), 3.9 (A damped), 2.5 (B coasting,
+damped), and the worst twist ratio (the input shaft, i.e. the 449 Hz mode) 112, 79, 76, 18,
+16; for BDF everywhere 342, 569, 1312, 59, 14 and 1005, 1593, 3725, 173, 82. The bounds
+below leave 3-5x margin over the worst case of each, and test_error_bounds_catch_wrong_terms shows that each of them still
 fails on a 2x (or 1 %) error in any single term of the model.
 """
 
@@ -38,9 +39,12 @@ ALL_DAMPED_4STAGE = {  # every viscous term nonzero and a kink at zero twist (4 
     "compliances.tyres.damping": 3.0, "damper.stiffness_coast_1": 1.5 / DEG,
 }
 NATIVE_RTOL, NATIVE_ATOL = 1e-6, 1e-10  # atol << rtol x smallest twist scale (2e-2 rad)
-C_SPEED = 4000.0    # max|dw| <= C_SPEED rtol max|w|            (measured <= 1312)
-C_TWIST = 15000.0   # max|dth_c| <= C_TWIST rtol max|th_c| each   (measured <= 3725)
-DT_LOCK = 3e-6      # |lock-up time error| [s] at rtol 1e-6      (measured <= 5.6e-7)
+C_SPEED = 4000.0    # max|dw| <= C_SPEED rtol max|w|            (measured <= 1312, BDF)
+C_TWIST = 15000.0   # max|dth_c| <= C_TWIST rtol max|th_c| each   (measured <= 3725, BDF)
+DT_LOCK = 3e-6      # |lock-up time error| [s] at rtol 1e-6      (measured <= 5.6e-7, BDF)
+# The default method (explicit Verner 8(7) in the paper's band) is held to bounds 5-10x
+# tighter, over its measured <= 41, 112 and 5.7e-9 s.
+TIGHT = {"auto": (200.0, 1000.0, 5e-8), "bdf": (C_SPEED, C_TWIST, DT_LOCK)}
 C_ENERGY = 2.0      # energy residuals <= C_ENERGY rtol E_kin(0)  (see the tests)
 
 CASES = {
@@ -83,16 +87,19 @@ def within_bounds(e_w: float, e_th: np.ndarray, dt: float) -> bool:
 
 
 # ---- trajectories ----------------------------------------------------------------------
+@pytest.mark.parametrize("method", list(TIGHT))
 @pytest.mark.parametrize("case", list(CASES))
-def test_native_matches_reference(case):
+def test_native_matches_reference(case, method):
     ref = reference(case)
-    native = cj.simulate(ref.params, rtol=NATIVE_RTOL, atol=NATIVE_ATOL)
+    native = cj.simulate(ref.params.replace(**{"solver.method": method}),
+                         rtol=NATIVE_RTOL, atol=NATIVE_ATOL)
     e_w, e_th, dt = errors(native, ref)
-    assert e_w <= C_SPEED, f"speed error {e_w:.3g} x rtol"
-    assert np.all(e_th <= C_TWIST), f"twist errors {e_th} x rtol"
+    c_speed, c_twist, dt_lock = TIGHT[method]
+    assert e_w <= c_speed, f"speed error {e_w:.3g} x rtol"
+    assert np.all(e_th <= c_twist), f"twist errors {e_th} x rtol"
     # lock-up: native event against the reference's |omega| = omega0 crossing
     assert math.isfinite(ref.lockup_time) and ref.lockup_time > ref.contact_time
-    assert abs(dt) <= DT_LOCK, f"lock-up time off by {dt:.3g} s"
+    assert abs(dt) <= dt_lock, f"lock-up time off by {dt:.3g} s"
     assert native.contact_time == pytest.approx(ref.contact_time, rel=1e-12)
     # clutch and viscous energies (native quadratures, reference extra states): measured
     # errors <= 2.5e-7 E0 and 3.6e-9 E0 (E0 = 7238 J), bounded by 2 rtol E0 = 1.4e-2 J
@@ -138,20 +145,22 @@ def test_error_bounds_catch_wrong_terms(name):
 
 
 def test_convergence_with_rtol():
-    # the native error against the tight reference falls as rtol falls, roughly in
-    # proportion (BDF of variable order: measured speed errors / rtol 545, 342, 1140 and
-    # twist errors / rtol 1564, 1005, 3256 for rtol 1e-4, 1e-6, 1e-8, atol = 1e-4 rtol)
+    # the native error against the tight reference falls as rtol falls, and stays within the
+    # bounds in units of rtol at every level. It does not fall in proportion: at loose rtol the
+    # explicit step is held by the stability of the 449 Hz mode, not by accuracy, so the error
+    # is far below the tolerance (measured speed errors / rtol 2.4, 41, 418 and twist errors
+    # / rtol 6.7, 112, 1278 for rtol 1e-4, 1e-6, 1e-8, atol = 1e-4 rtol; errors 2.4e-4,
+    # 4.1e-5, 4.2e-6 in units of max|w|).
     ref = reference("A")
     levels = [1e-4, 1e-6, 1e-8]
     e_w, e_th = [], []
     for rtol in levels:
         ew, eth, _ = errors(cj.simulate(ref.params, rtol=rtol, atol=1e-4 * rtol), ref)
+        assert ew <= C_SPEED and np.all(eth <= C_TWIST), (rtol, ew, eth)
         e_w.append(ew * rtol)
         e_th.append(eth.max() * rtol)
     for e in (e_w, e_th):
-        ratios = np.array(e) / np.array(levels)
-        assert all(e[i + 1] < e[i] / 10 for i in range(len(e) - 1)), e  # monotone, >= 10x
-        assert ratios.max() / ratios.min() < 10, ratios  # error ~ rtol within a factor 10
+        assert all(e[i + 1] < e[i] / 4 for i in range(len(e) - 1)), e  # >= 4x per 100x in rtol
 
 
 def test_reference_is_method_and_start_independent():

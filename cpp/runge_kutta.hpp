@@ -1,0 +1,328 @@
+// An embedded explicit Runge-Kutta integrator on fixed-size Eigen vectors, with step-size
+// control, quintic Hermite dense output and root location: what ARKODE's ERKStep does for us,
+// without its generic N_Vector operations, which cost more than the model's own right-hand
+// side at 16 states (benchmarks/run.py: 0.35 us of core time per RHS against 59 ns for the
+// RHS alone).
+//
+// The coefficients are not written here: they are read once from ARKODE's Butcher tables
+// (runge_kutta.cpp), so the method is exactly ARKODE's, only the vector arithmetic changes.
+// The return flags follow ARKODE's numbering (ARK_TOO_MUCH_WORK = -1, ...), so the failing
+// integrator's flag name can still be looked up with ARKodeGetReturnFlagName.
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+
+namespace clutchjudder {
+
+constexpr int kMaxStages = 16;
+
+struct Tableau {
+  int stages = 0;
+  int order = 0;           // q, of the propagated solution
+  int embedded_order = 0;  // p, of the embedding that estimates the error
+  std::array<std::array<double, kMaxStages>, kMaxStages> a{};  // strictly lower triangular
+  std::array<double, kMaxStages> c{}, b{};
+  std::array<double, kMaxStages> e{};  // b - d: weights of the error estimate
+  // Nonzero a[i][j] per row, so that a stage sums only what it needs.
+  std::array<int, kMaxStages> n_terms{};
+  std::array<std::array<int, kMaxStages>, kMaxStages> term{};
+};
+
+// ARKODE's explicit table `arkode_table_id` (an ARKODE_ERKTableID), loaded once.
+const Tableau& explicit_tableau(int arkode_table_id);
+
+// Result of ExplicitRk::advance (ARKODE's values for the failures).
+enum RkFlag : int {
+  RkSuccess = 0,          // reached the output time (state interpolated there)
+  RkStopReached = 1,      // reached the stop time exactly
+  RkRootFound = 2,        // a root function changed sign (state at the root)
+  RkTooMuchWork = -1,     // ARK_TOO_MUCH_WORK: the step budget ran out
+  RkErrorFailure = -3,    // ARK_ERR_FAILURE: repeated error test failures, or h underflow
+  RkRepeatedRhsError = -10,  // ARK_REPTD_RHSFUNC_ERR: the RHS kept returning non-finite values
+};
+
+struct RkCounters {
+  long steps = 0, rhs_evals = 0, error_test_fails = 0, root_evals = 0;
+  double last_step = 0.0;
+};
+
+// System: bool rhs(double t, const Vec& y, Vec& dy)   false if dy is not finite
+//         void roots(double t, const Vec& y, double* g) the n_roots switching functions
+template <int N, class System, int MaxRoots>
+class ExplicitRk {
+ public:
+  using Vec = Eigen::Matrix<double, N, 1>;
+
+  ExplicitRk(const Tableau& tableau, System& system) : tab_(tableau), sys_(system) {}
+
+  void set_tolerances(double rtol, double atol, double max_step) {
+    rtol_ = rtol;
+    atol_ = atol;
+    max_step_ = max_step > 0.0 ? max_step : std::numeric_limits<double>::infinity();
+  }
+  void set_root_count(int n) { n_roots_ = std::min(n, MaxRoots); }
+
+  // Start afresh at (t, y): the right-hand side is not continuous across a restart.
+  // Returns 0, or RkRepeatedRhsError if f(t, y) is not finite.
+  int restart(double t, const Vec& y) {
+    t_ = t;
+    y_ = y;
+    counters_ = RkCounters{};
+    err_prev_ = 1.0;
+    pending_root_ = false;
+    if (!eval(t_, y_, f_)) return RkRepeatedRhsError;
+    if (n_roots_ > 0) {
+      sys_.roots(t_, y_, g_.data());
+      ++counters_.root_evals;
+    }
+    h_ = initial_step();
+    if (!second_derivative(t_, y_, f_, h_, d2_)) return RkRepeatedRhsError;
+    return 0;
+  }
+
+  // Step until t_out is passed (then interpolate there), t_stop is reached exactly, or a root
+  // is found, taking at most `budget` steps. The state at the returned time is read().
+  int advance(double t_out, double t_stop, long budget, double& t_ret) {
+    long taken = 0;
+    while (true) {
+      if (pending_root_ && t_root_ <= t_out) {
+        pending_root_ = false;
+        t_ret = t_root_;
+        out_ = y_root_;
+        return RkRootFound;
+      }
+      if (t_ >= t_stop && t_out >= t_stop) {  // as CVODE: the stop wins over an output there
+        t_ret = t_;
+        out_ = y_;
+        return RkStopReached;
+      }
+      if (t_ >= t_out) {
+        t_ret = t_out;
+        interpolate(t_out, out_);
+        return RkSuccess;
+      }
+      if (taken >= budget) {
+        t_ret = t_;
+        out_ = y_;
+        return RkTooMuchWork;
+      }
+      const int flag = step(t_stop);
+      ++taken;
+      if (flag < 0) {
+        t_ret = t_;
+        out_ = y_;
+        return flag;
+      }
+      if (n_roots_ > 0) locate_roots();
+    }
+  }
+
+  const Vec& read() const { return out_; }
+  const std::array<int, MaxRoots>& root_info() const { return root_dir_; }
+  const RkCounters& counters() const { return counters_; }
+  double time() const { return t_; }
+
+ private:
+  bool eval(double t, const Vec& y, Vec& dy) {
+    ++counters_.rhs_evals;
+    return sys_.rhs(t, y, dy);
+  }
+
+  // Weighted RMS norm with CVODE/ARKODE weights 1 / (rtol |y_n| + atol).
+  double norm(const Vec& v) const {
+    return std::sqrt(((v.array() / (rtol_ * y_.array().abs() + atol_)).square()).mean());
+  }
+
+  // Hairer, Norsett & Wanner, Solving ODEs I, II.4: h with the first term of the local error
+  // near the tolerance, from one trial Euler step.
+  double initial_step() {
+    const double d0 = norm(y_), d1 = norm(f_);
+    double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+    h0 = std::min(h0, max_step_);
+    Vec y1 = y_ + h0 * f_, f1;
+    if (!eval(t_ + h0, y1, f1)) return 0.01 * h0;
+    const double d2 = norm(f1 - f_) / h0;
+    const double dmax = std::max(d1, d2);
+    const double h1 = dmax <= 1e-15 ? std::max(1e-6, h0 * 1e-3)
+                                    : std::pow(0.01 / dmax, 1.0 / (tab_.order + 1));
+    return std::min({100.0 * h0, h1, max_step_});
+  }
+
+  // One accepted step from t_, no further than t_stop; keeps the previous point for output.
+  int step(double t_stop) {
+    const int s = tab_.stages;
+    const double eps = std::numeric_limits<double>::epsilon();
+    const double k_exp = 1.0 / (std::min(tab_.order, tab_.embedded_order) + 1);
+    int error_fails = 0, rhs_fails = 0;
+    bool rejected = false;
+    while (true) {
+      double h = std::min(h_, max_step_);
+      bool to_stop = false;
+      if (t_ + h >= t_stop - 4.0 * eps * std::fabs(t_stop)) {
+        h = t_stop - t_;
+        to_stop = true;
+      }
+      if (h <= 16.0 * eps * std::max(std::fabs(t_), 1.0)) return RkErrorFailure;
+      k_[0] = f_;
+      bool finite = true;
+      for (int i = 1; i < s && finite; ++i) {
+        stage_ = y_;
+        for (int n = 0; n < tab_.n_terms[i]; ++n) {
+          const int j = tab_.term[i][n];
+          stage_.noalias() += (h * tab_.a[i][j]) * k_[j];
+        }
+        finite = eval(t_ + tab_.c[i] * h, stage_, k_[i]);
+      }
+      if (finite) {
+        y_new_ = y_;
+        err_.setZero();
+        for (int j = 0; j < s; ++j) {
+          if (tab_.b[j] != 0.0) y_new_.noalias() += (h * tab_.b[j]) * k_[j];
+          if (tab_.e[j] != 0.0) err_.noalias() += (h * tab_.e[j]) * k_[j];
+        }
+        const double t_new = to_stop ? t_stop : t_ + h;
+        finite = y_new_.allFinite() && eval(t_new, y_new_, f_new_) &&
+                 second_derivative(t_new, y_new_, f_new_, h, d2_new_);
+        if (finite) {
+          const double err = norm(err_);
+          if (err <= 1.0) {
+            t_prev_ = t_;
+            y_prev_ = y_;
+            f_prev_ = f_;
+            d2_prev_ = d2_;
+            t_ = t_new;
+            y_ = y_new_;
+            f_ = f_new_;
+            d2_ = d2_new_;
+            h_last_ = h;
+            ++counters_.steps;
+            counters_.last_step = h;
+            // PI control (Gustafsson), no growth right after a rejection.
+            const double e = std::max(err, 1e-10);
+            double fac = 0.9 * std::pow(e, -0.7 * k_exp) * std::pow(err_prev_, 0.4 * k_exp);
+            fac = std::clamp(fac, 0.2, rejected ? 1.0 : 10.0);
+            err_prev_ = e;
+            if (!to_stop || h >= h_) h_ = h * fac;  // a shortened last step says little
+            return RkSuccess;
+          }
+          ++counters_.error_test_fails;
+          rejected = true;
+          if (++error_fails >= kMaxErrorFails) return RkErrorFailure;
+          h_ = h * std::clamp(0.9 * std::pow(err, -k_exp), 0.1, 0.9);
+          continue;
+        }
+      }
+      // A non-finite value: retry smaller, as ARKODE does with a recoverable RHS failure.
+      if (++rhs_fails >= kMaxRhsFails) return RkRepeatedRhsError;
+      rejected = true;
+      h_ = 0.25 * h;
+    }
+  }
+
+  // y'' = df/dt along the solution, by a forward difference over 1e-5 of the step: its error
+  // (~1e-5 h |y^(3)| + eps |f| / delta) is far below what the interpolant needs.
+  bool second_derivative(double t, const Vec& y, const Vec& f, double h, Vec& d2) {
+    const double delta = 1e-5 * h;
+    probe_ = y + delta * f;
+    if (!eval(t + delta, probe_, d2)) return false;
+    d2 = (d2 - f) / delta;
+    return d2.allFinite();
+  }
+
+  // Quintic Hermite on the last step from (y, y', y'') at both ends. A cubic (ARKODE's
+  // degree-3 interpolant) errs by (h w)^4 / 384 of an oscillation's amplitude, 1e-3 at the
+  // steps the 449 Hz mode allows and 100x the local error; this one by (h w)^6 / 46080.
+  void interpolate(double t, Vec& y) const {
+    const double h = t_ - t_prev_;
+    if (t >= t_ || h <= 0.0) { y = y_; return; }
+    const double u = (t - t_prev_) / h, u2 = u * u, u3 = u2 * u, u4 = u3 * u, u5 = u4 * u;
+    const double p0 = 1.0 - 10.0 * u3 + 15.0 * u4 - 6.0 * u5;
+    const double p1 = (u - 6.0 * u3 + 8.0 * u4 - 3.0 * u5) * h;
+    const double p2 = (0.5 * u2 - 1.5 * u3 + 1.5 * u4 - 0.5 * u5) * h * h;
+    const double q0 = 10.0 * u3 - 15.0 * u4 + 6.0 * u5;
+    const double q1 = (-4.0 * u3 + 7.0 * u4 - 3.0 * u5) * h;
+    const double q2 = (0.5 * u3 - u4 + 0.5 * u5) * h * h;
+    y = p0 * y_prev_ + p1 * f_prev_ + p2 * d2_prev_ + q0 * y_ + q1 * f_ + q2 * d2_;
+  }
+
+  double root_value(int i, double t) {
+    interpolate(t, probe_);
+    sys_.roots(t, probe_, g_probe_.data());
+    ++counters_.root_evals;
+    return g_probe_[i];
+  }
+
+  // After a step: find the earliest sign change of any active root function on the step
+  // (Illinois regula falsi on the interpolant, to CVODE's time tolerance), report it at the
+  // first point past the root, with each function's direction of crossing. A function that
+  // was exactly zero at the previous point is inactive there, as in CVODE.
+  void locate_roots() {
+    std::array<double, MaxRoots> g_new{};
+    sys_.roots(t_, y_, g_new.data());
+    ++counters_.root_evals;
+    const double t_tol = 100.0 * std::numeric_limits<double>::epsilon() *
+                         (std::fabs(t_) + std::fabs(t_ - t_prev_));
+    double t_first = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < n_roots_; ++i) {
+      const double ga = g_[i], gb = g_new[i];
+      if (ga == 0.0 || !((ga < 0.0) != (gb < 0.0) || gb == 0.0)) continue;
+      // Bracket [lo, hi] with g(lo) on ga's side and g(hi) across (or zero).
+      double lo = t_prev_, hi = t_, g_lo = ga, g_hi = gb;
+      int side = 0;
+      for (int it = 0; it < 100 && hi - lo > t_tol && g_hi != 0.0; ++it) {
+        double t_mid = (g_lo * hi - g_hi * lo) / (g_lo - g_hi);
+        t_mid = std::clamp(t_mid, lo + 0.5 * t_tol, hi - 0.5 * t_tol);
+        const double g_mid = root_value(i, t_mid);
+        if ((g_mid < 0.0) == (ga < 0.0) && g_mid != 0.0) {
+          lo = t_mid; g_lo = g_mid;
+          if (side == -1) g_hi *= 0.5;
+          side = -1;
+        } else {
+          hi = t_mid; g_hi = g_mid;
+          if (side == 1) g_lo *= 0.5;
+          side = 1;
+        }
+      }
+      t_first = std::min(t_first, hi);
+    }
+    if (t_first == std::numeric_limits<double>::infinity()) {
+      g_ = g_new;
+      return;
+    }
+    interpolate(t_first, y_root_);
+    sys_.roots(t_first, y_root_, g_probe_.data());
+    ++counters_.root_evals;
+    for (int i = 0; i < n_roots_; ++i) {
+      const double ga = g_[i], gb = g_probe_[i];
+      const bool crossed = ga != 0.0 && ((ga < 0.0) != (gb < 0.0) || gb == 0.0);
+      root_dir_[i] = crossed ? (ga < 0.0 ? 1 : -1) : 0;
+    }
+    t_root_ = t_first;
+    pending_root_ = true;
+  }
+
+  static constexpr int kMaxErrorFails = 10;
+  static constexpr int kMaxRhsFails = 10;
+
+  const Tableau& tab_;
+  System& sys_;
+  double rtol_ = 1e-6, atol_ = 1e-8, max_step_ = std::numeric_limits<double>::infinity();
+  int n_roots_ = 0;
+
+  double t_ = 0.0, t_prev_ = 0.0, h_ = 0.0, h_last_ = 0.0, err_prev_ = 1.0;
+  Vec y_ = Vec::Zero(), f_ = Vec::Zero(), y_prev_ = Vec::Zero(), f_prev_ = Vec::Zero();
+  Vec d2_ = Vec::Zero(), d2_prev_ = Vec::Zero();  // y'' at both ends of the last step
+  Vec y_new_, f_new_, d2_new_, err_, stage_, out_ = Vec::Zero(), probe_, y_root_;
+  std::array<Vec, kMaxStages> k_;
+  std::array<double, MaxRoots> g_{}, g_probe_{};
+  std::array<int, MaxRoots> root_dir_{};
+  bool pending_root_ = false;
+  double t_root_ = 0.0;
+  RkCounters counters_;
+};
+
+}  // namespace clutchjudder

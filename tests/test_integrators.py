@@ -1,0 +1,106 @@
+"""The native integrators against an exact solution (cpp/runge_kutta.hpp, cpp/engagement.cpp).
+
+Before cushion contact there is no clamp load, so a twisted driven chain swings freely as the
+linear, undamped 6-body system J w' = -K_tree theta: its exact solution is a matrix exponential.
+Every integrator the core can use must follow it, and its error must fall with rtol.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import clutchjudder as cj
+from clutchjudder import _core
+from clutchjudder.simulate import SOLVER_METHODS
+
+PAPER = cj.paper_parameters("A")
+T_END = 0.5  # [s], well before contact at 4.22 s
+TWIST0 = 1e-3  # initial input-shaft twist [rad]: the damper stays within +-0.5 deg, one stage
+
+
+def free_chain_matrix(p: cj.ClutchParameters) -> np.ndarray:
+    """d/dt [w1..w6, th12..th56] for the unloaded chain (first damper stage)."""
+    J = np.array([p.inertias.disc, p.inertias.hub, p.inertias.gearbox, p.inertias.differential,
+                  p.inertias.wheels, p.inertias.vehicle])
+    k = np.array([p.damper.stiffness_drive_1, p.compliances.input_shaft.stiffness,
+                  p.compliances.propeller_shaft.stiffness, p.compliances.half_shafts.stiffness,
+                  p.compliances.tyres.stiffness])
+    A = np.zeros((11, 11))
+    for j in range(5):  # spring j joins bodies j and j + 1 of the chain: torque k th
+        A[j, 6 + j] -= k[j] / J[j]
+        A[j + 1, 6 + j] += k[j] / J[j + 1]
+        A[6 + j, j], A[6 + j, j + 1] = 1.0, -1.0
+    return A
+
+
+def run(method: str, rtol: float, t: np.ndarray):
+    angles = np.zeros(7)
+    angles[3:] = -TWIST0  # gearbox and everything after it turned back: th23 = TWIST0
+    y0 = np.concatenate([np.zeros(7), angles])
+    raw = _core.run(PAPER.to_native(), y0, t, rtol, 1e-4 * rtol * TWIST0, 10**6, 10**6, 0.0, 5,
+                    False, SOLVER_METHODS[method])
+    assert raw["flag"] == 0, raw["flag_name"]
+    out = raw["output"]
+    return out[:, 2:8], out[:, 15:20], raw["stats"]  # speeds w1..w6, twists
+
+
+def exact(t: np.ndarray):
+    A = free_chain_matrix(PAPER)
+    x0 = np.zeros(11)
+    x0[7] = TWIST0
+    # one step's exponential, applied repeatedly, is exact on a uniform grid
+    step = expm(A * (t[1] - t[0]))
+    x = np.empty((len(t), 11))
+    x[0] = x0
+    for i in range(1, len(t)):
+        x[i] = step @ x[i - 1]
+    return x[:, :6], x[:, 6:]
+
+
+@pytest.mark.parametrize("method", ["erk", "bdf"])
+def test_free_chain_follows_the_exact_solution(method):
+    t = np.linspace(0.0, T_END, 501)
+    w_ex, th_ex = exact(t)
+    w_scale, th_scale = np.abs(w_ex).max(), np.abs(th_ex).max()
+    errs = []
+    for rtol in (1e-5, 1e-7, 1e-9):
+        w, th, _ = run(method, rtol, t)
+        e_w = np.abs(w - w_ex).max() / w_scale
+        e_th = np.abs(th - th_ex).max() / th_scale
+        # 449 Hz for 0.5 s is ~225 undamped cycles: the global error is a few hundred
+        # local errors (measured, relative to the amplitudes: erk 1.2e-4, 1.5e-6, 2.7e-8;
+        # bdf 1.9e-3, 3.0e-5, 4.4e-7 on the speeds)
+        assert e_w <= 3000 * rtol and e_th <= 3000 * rtol, (rtol, e_w, e_th)
+        errs.append(max(e_w, e_th))
+    assert errs[1] < errs[0] / 20 and errs[2] < errs[1] / 20, errs
+
+
+def test_energy_of_the_free_chain_is_conserved():
+    # no clamp load and no damping: kinetic + spring energy is a constant of the motion
+    t = np.linspace(0.0, T_END, 2001)
+    w, th, _ = run("erk", 1e-9, t)
+    p = PAPER
+    J = np.array([p.inertias.disc, p.inertias.hub, p.inertias.gearbox, p.inertias.differential,
+                  p.inertias.wheels, p.inertias.vehicle])
+    k = -np.diag(free_chain_matrix(p)[:6, 6:] * J[:, None] @ np.eye(5)[:, :5]) if False else None
+    k = np.array([p.damper.stiffness_drive_1, p.compliances.input_shaft.stiffness,
+                  p.compliances.propeller_shaft.stiffness, p.compliances.half_shafts.stiffness,
+                  p.compliances.tyres.stiffness])
+    energy = 0.5 * (w**2 @ J) + 0.5 * (th**2 @ k)
+    e0 = 0.5 * k[1] * TWIST0**2
+    assert energy[0] == pytest.approx(e0, rel=1e-12)
+    assert np.abs(energy - e0).max() <= 1e-6 * e0
+
+
+def test_step_size_is_set_by_the_fastest_mode():
+    # the explicit method cannot step further than its stability limit on the 449 Hz mode
+    # (|h lambda| <= ~4 on the imaginary axis) whatever the tolerance: the steps at rtol 1e-4
+    # are at least one per 1.4 ms, and tightening 100x costs at most ~2x more steps
+    t = np.linspace(0.0, T_END, 11)
+    omega = 2 * math.pi * max(cj.modes(PAPER).frequencies_hz)
+    _, _, loose = run("erk", 1e-4, t)
+    _, _, tight = run("erk", 1e-6, t)
+    assert loose["steps"] >= T_END * omega / 4.5
+    assert tight["steps"] <= 2.5 * loose["steps"]
