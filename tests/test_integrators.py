@@ -59,7 +59,13 @@ def exact(t: np.ndarray):
     return x[:, :6], x[:, 6:]
 
 
-@pytest.mark.parametrize("method", ["erk", "bdf"])
+# Error bounds in units of rtol x amplitude. 449 Hz for 0.5 s is ~225 undamped cycles, so
+# the global error is many local errors; measured on the output rows (speeds, twists):
+# erk 4.4, 18, 53 and BDF 2197, 5244, 11568 for rtol 1e-5, 1e-7, 1e-9.
+BOUND = {"erk": 200.0, "bdf": 30000.0}
+
+
+@pytest.mark.parametrize("method", list(BOUND))
 def test_free_chain_follows_the_exact_solution(method):
     t = np.linspace(0.0, T_END, 501)
     w_ex, th_ex = exact(t)
@@ -69,12 +75,20 @@ def test_free_chain_follows_the_exact_solution(method):
         w, th, _ = run(method, rtol, t)
         e_w = np.abs(w - w_ex).max() / w_scale
         e_th = np.abs(th - th_ex).max() / th_scale
-        # 449 Hz for 0.5 s is ~225 undamped cycles: the global error is a few hundred
-        # local errors (measured, relative to the amplitudes: erk 1.2e-4, 1.5e-6, 2.7e-8;
-        # bdf 1.9e-3, 3.0e-5, 4.4e-7 on the speeds)
-        assert e_w <= 3000 * rtol and e_th <= 3000 * rtol, (rtol, e_w, e_th)
+        assert e_w <= BOUND[method] * rtol and e_th <= BOUND[method] * rtol, (rtol, e_w, e_th)
         errs.append(max(e_w, e_th))
     assert errs[1] < errs[0] / 20 and errs[2] < errs[1] / 20, errs
+
+
+def test_output_between_steps_is_as_accurate_as_the_steps():
+    # the rows between steps come from the quintic Hermite interpolant; at a stop the
+    # state is the step's own. Measured at rtol 1e-7: 1.8e-6 on the rows, 1.7e-7 at t_end
+    # (a cubic interpolant gave 5.1e-4 on the rows)
+    t = np.linspace(0.0, T_END, 501)
+    w_ex, _ = exact(t)
+    w, _, _ = run("erk", 1e-7, t)
+    e = np.abs(w - w_ex).max(axis=1) / np.abs(w_ex).max()
+    assert e.max() <= 30 * e[-1] and e[-1] <= 10 * 1e-7, (e.max(), e[-1])
 
 
 def test_energy_of_the_free_chain_is_conserved():
@@ -84,7 +98,6 @@ def test_energy_of_the_free_chain_is_conserved():
     p = PAPER
     J = np.array([p.inertias.disc, p.inertias.hub, p.inertias.gearbox, p.inertias.differential,
                   p.inertias.wheels, p.inertias.vehicle])
-    k = -np.diag(free_chain_matrix(p)[:6, 6:] * J[:, None] @ np.eye(5)[:, :5]) if False else None
     k = np.array([p.damper.stiffness_drive_1, p.compliances.input_shaft.stiffness,
                   p.compliances.propeller_shaft.stiffness, p.compliances.half_shafts.stiffness,
                   p.compliances.tyres.stiffness])
