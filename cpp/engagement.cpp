@@ -3,6 +3,7 @@
 #include "runge_kutta.hpp"
 
 #include <arkode/arkode.h>
+#include <arkode/arkode_butcher_dirk.h>
 #include <arkode/arkode_butcher_erk.h>
 #include <cvodes/cvodes.h>
 #include <nvector/nvector_serial.h>
@@ -264,16 +265,53 @@ struct ErkSystem {
   void roots(double t, const ErkState& y, double* g) const {
     clutchjudder::roots(*u->model, u->mode, t, y.data(), g);
   }
+  // The stiff part for the IMEX method: in the Karnopp band, the viscous coupling
+  // M_f = s (w0 - w1) between flywheel and disc (Eq. 7); zero elsewhere.
+  // s [N m s/rad] at t; each stage asks twice at one time, so the last value is kept.
+  double band_coupling(double t) const {
+    if (u->mode.friction != Band) return 0.0;
+    if (t != coupling_t_ || u->mode.capped != coupling_capped_) {
+      double fn, dfn;
+      clamp_load(*u->model, t, fn, dfn);
+      coupling_ = friction_torque(*u->model, u->mode, 0.0, fn).dtorque;
+      coupling_t_ = t;
+      coupling_capped_ = u->mode.capped;
+    }
+    return coupling_;
+  }
+  mutable double coupling_t_ = std::numeric_limits<double>::quiet_NaN(), coupling_ = 0.0;
+  mutable bool coupling_capped_ = false;
+  void stiff_rhs(double t, const ErkState& y, ErkState& dy) const {
+    dy.setZero();
+    const double torque = band_coupling(t) * (y[0] - y[1]);
+    dy[0] = -torque / u->model->inertia[0];
+    dy[1] = torque / u->model->inertia[1];
+  }
+  void stiff_solve(double t, double hg, const ErkState& z, ErkState& y) const {
+    // y = z + hg L y: only the slip w = y0 - y1 is coupled, a scalar equation.
+    const double s = band_coupling(t), a0 = 1.0 / u->model->inertia[0], a1 = 1.0 / u->model->inertia[1];
+    const double w = (z[0] - z[1]) / (1.0 + hg * s * (a0 + a1));
+    y = z;
+    y[0] -= hg * s * w * a0;
+    y[1] += hg * s * w * a1;
+  }
 };
 
-// Explicit Verner 8(7) (ARKODE's table, our fixed-size integrator, runge_kutta.hpp): while
-// slipping or stuck the model is not stiff, and an explicit high-order method follows its
-// undamped oscillatory modes (up to 449 Hz) with larger steps than BDF, whose orders 3-5 are
-// unstable near the imaginary axis.
+// Runge-Kutta on fixed-size vectors (runge_kutta.hpp) with ARKODE's tables. While slipping
+// or stuck the model is not stiff, and explicit Verner 8(7) follows its undamped oscillatory
+// modes (up to 449 Hz) with larger steps than BDF, whose orders 3-5 are unstable near the
+// imaginary axis. In a stiff Karnopp band (band_is_stiff) the band coupling is taken
+// implicitly by the IMEX pair ARK5(4)8L[2]SA, the rest explicitly.
 class ErkStepper final : public Stepper {
  public:
   explicit ErkStepper(UserData* ud)
-      : sys_{ud}, rk_(explicit_tableau(ARKODE_VERNER_13_7_8), sys_) {}
+      : sys_{ud},
+        verner_{&explicit_tableau(ARKODE_VERNER_13_7_8), nullptr},
+        imex_{&explicit_tableau(ARKODE_ARK548L2SA_ERK_8_4_5),
+              &implicit_tableau(ARKODE_ARK548L2SA_DIRK_8_4_5)},
+        rk_(verner_, sys_) {}
+  // The next restart uses the IMEX pair (true) or Verner 8(7).
+  void use_imex(bool imex) { rk_.set_method(imex ? imex_ : verner_); }
   int configure(const RunOptions& opt, int n_roots) override {
     rk_.set_tolerances(opt.rtol, opt.atol, opt.max_step);
     rk_.set_root_count(n_roots);
@@ -281,6 +319,7 @@ class ErkStepper final : public Stepper {
     return 0;
   }
   int restart(double t, const double* y, const double* q) override {
+    sys_.coupling_t_ = std::numeric_limits<double>::quiet_NaN();  // model or mode may be new
     ErkState v;
     std::copy(y, y + kStates, v.data());
     v[kStates] = q[0];
@@ -315,17 +354,18 @@ class ErkStepper final : public Stepper {
   std::string flag_name(int flag) const override { return take_name(ARKodeGetReturnFlagName(flag)); }
   std::string failure_message(int flag) const override {
     switch (flag) {
-      case RkTooMuchWork: return "explicit Runge-Kutta: the step budget (solver.max_steps) ran out";
+      case RkTooMuchWork: return "Runge-Kutta: the step budget (solver.max_steps) ran out";
       case RkErrorFailure:
-        return "explicit Runge-Kutta: repeated error test failures or a step too small for the time";
-      case RkRepeatedRhsError: return "explicit Runge-Kutta: the right-hand side kept giving non-finite values";
+        return "Runge-Kutta: repeated error test failures or a step too small for the time";
+      case RkRepeatedRhsError: return "Runge-Kutta: the right-hand side kept giving non-finite values";
       default: return "";
     }
   }
 
  private:
   ErkSystem sys_;
-  ExplicitRk<kStates + 2, ErkSystem, kFixedRoots + kMaxDamperBreaks> rk_;
+  RkMethod verner_, imex_;
+  RungeKutta<kStates + 2, ErkSystem, kFixedRoots + kMaxDamperBreaks> rk_;
   int n_roots_ = 0;
 };
 
@@ -354,10 +394,11 @@ struct Engagement::Impl {
     erk = std::make_unique<ErkStepper>(&ud);
   }
 
-  // BDF for a stiff Karnopp band (band_is_stiff); otherwise what the run asks for.
+  // BDF, or Runge-Kutta: IMEX in a stiff Karnopp band (band_is_stiff) unless the run asks
+  // for explicit Verner everywhere.
   Stepper* stepper_for(const Mode& mode, int method, bool stiff_band) {
-    if (method == MethodBdf || (method == MethodAuto && mode.friction == Band && stiff_band))
-      return bdf.get();
+    if (method == MethodBdf) return bdf.get();
+    erk->use_imex(method == MethodAuto && mode.friction == Band && stiff_band);
     return erk.get();
   }
 };

@@ -23,6 +23,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cmath>
+#include <cstdlib>
 #include <vector>
 
 #include "hermite.hpp"
@@ -342,11 +343,13 @@ inline void roots(const ModelData& m, const Mode& mode, double t, const double* 
 
 // Is the Karnopp band too stiff for an explicit method? In the band the friction is a
 // viscous coupling s = edge / w0 between flywheel and disc (Eq. 7), a real eigenvalue near
-// -s (1/J0 + 1/J1) that holds an explicit step below ~6 / that; BDF instead takes ~30 steps per
-// period of the fastest undamped mode, which it must follow. Measured crossover
-// (benchmarks/bench_simulate.py --band-crossover, lining B): explicit Verner 8(7) is the faster
-// while |lambda| / omega_fast <= 20 (paper band: 11.6, 2.3 against 3.3 ms).
-constexpr double kExplicitBandLimit = 20.0;
+// -s (1/J0 + 1/J1) that holds an explicit step below ~6 / |lambda|. The IMEX method takes the
+// coupling implicitly and steps as the fastest undamped mode allows, whatever |lambda|.
+// Measured crossover (python3 benchmarks/bench_simulate.py, "band width" table, lining B):
+// explicit Verner 8(7) is the faster while |lambda| / omega_fast <= ~10 (band 0.2 rad/s: 5.8,
+// 1.9 against 3.0 ms; the paper's 0.1 rad/s: 11.6, 2.4 against 2.4 ms; 0.01 rad/s: 116,
+// 12.4 against 2.5 ms).
+constexpr double kExplicitBandLimit = 10.0;
 
 // Largest band coupling eigenvalue over the engagement [1/s]: the edge torque is at most
 // min(M_e, faces R mu(R w0) F_max).

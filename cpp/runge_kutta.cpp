@@ -1,5 +1,6 @@
 #include "runge_kutta.hpp"
 
+#include <arkode/arkode_butcher_dirk.h>
 #include <arkode/arkode_butcher_erk.h>
 
 #include <map>
@@ -11,9 +12,10 @@ namespace clutchjudder {
 
 namespace {
 
-Tableau from_arkode(int id) {
-  ARKodeButcherTable B = ARKodeButcherTable_LoadERK(static_cast<ARKODE_ERKTableID>(id));
-  if (!B) throw std::runtime_error("unknown ARKODE explicit table " + std::to_string(id));
+Tableau from_arkode(int id, bool implicit) {
+  ARKodeButcherTable B = implicit ? ARKodeButcherTable_LoadDIRK(static_cast<ARKODE_DIRKTableID>(id))
+                                  : ARKodeButcherTable_LoadERK(static_cast<ARKODE_ERKTableID>(id));
+  if (!B) throw std::runtime_error("unknown ARKODE table " + std::to_string(id));
   Tableau t;
   if (B->stages > kMaxStages || !B->d) {
     ARKodeButcherTable_Free(B);
@@ -31,6 +33,13 @@ Tableau from_arkode(int id) {
       t.a[i][j] = B->A[i][j];
       if (t.a[i][j] != 0.0) t.term[i][t.n_terms[i]++] = j;
     }
+    t.diagonal[i] = B->A[i][i];
+    for (int j = i + 1; j < t.stages; ++j) {
+      if (B->A[i][j] != 0.0) {
+        ARKodeButcherTable_Free(B);
+        throw std::runtime_error("ARKODE table " + std::to_string(id) + " is not lower triangular");
+      }
+    }
   }
   ARKodeButcherTable_Free(B);
   return t;
@@ -38,14 +47,22 @@ Tableau from_arkode(int id) {
 
 }  // namespace
 
-const Tableau& explicit_tableau(int arkode_table_id) {
-  // Loaded once per table and never freed: engagements on many threads share them read-only.
+namespace {
+
+// Loaded once per table and never freed: engagements on many threads share them read-only.
+const Tableau& cached(int id, bool implicit) {
   static std::mutex lock;
-  static std::map<int, Tableau> tables;
+  static std::map<std::pair<int, bool>, Tableau> tables;
   std::lock_guard<std::mutex> guard(lock);
-  auto it = tables.find(arkode_table_id);
-  if (it == tables.end()) it = tables.emplace(arkode_table_id, from_arkode(arkode_table_id)).first;
+  const auto key = std::make_pair(id, implicit);
+  auto it = tables.find(key);
+  if (it == tables.end()) it = tables.emplace(key, from_arkode(id, implicit)).first;
   return it->second;
 }
+
+}  // namespace
+
+const Tableau& explicit_tableau(int arkode_table_id) { return cached(arkode_table_id, false); }
+const Tableau& implicit_tableau(int arkode_table_id) { return cached(arkode_table_id, true); }
 
 }  // namespace clutchjudder

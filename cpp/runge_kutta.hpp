@@ -1,4 +1,4 @@
-// An embedded explicit Runge-Kutta integrator on fixed-size Eigen vectors, with step-size
+// An embedded explicit (or IMEX additive) Runge-Kutta integrator on fixed-size Eigen vectors, with step-size
 // control, quintic Hermite dense output and root location: what ARKODE's ERKStep does for us,
 // without its generic N_Vector operations, which cost more than the model's own right-hand
 // side at 16 states (benchmarks/run.py: 0.35 us of core time per RHS against 59 ns for the
@@ -25,6 +25,7 @@ struct Tableau {
   int order = 0;           // q, of the propagated solution
   int embedded_order = 0;  // p, of the embedding that estimates the error
   std::array<std::array<double, kMaxStages>, kMaxStages> a{};  // strictly lower triangular
+  std::array<double, kMaxStages> diagonal{};  // a[i][i]: zero for an explicit table
   std::array<double, kMaxStages> c{}, b{};
   std::array<double, kMaxStages> e{};  // b - d: weights of the error estimate
   // Nonzero a[i][j] per row, so that a stage sums only what it needs.
@@ -34,8 +35,17 @@ struct Tableau {
 
 // ARKODE's explicit table `arkode_table_id` (an ARKODE_ERKTableID), loaded once.
 const Tableau& explicit_tableau(int arkode_table_id);
+// ARKODE's diagonally implicit table (an ARKODE_DIRKTableID), loaded once.
+const Tableau& implicit_tableau(int arkode_table_id);
 
-// Result of ExplicitRk::advance (ARKODE's values for the failures).
+// A method: an explicit table, or an additive (IMEX) pair whose implicit table is applied to
+// the linear stiff part the system supplies (Kennedy & Carpenter's ARK methods).
+struct RkMethod {
+  const Tableau* explicit_part = nullptr;
+  const Tableau* implicit_part = nullptr;
+};
+
+// Result of RungeKutta::advance (ARKODE's values for the failures).
 enum RkFlag : int {
   RkSuccess = 0,          // reached the output time (state interpolated there)
   RkStopReached = 1,      // reached the stop time exactly
@@ -52,12 +62,22 @@ struct RkCounters {
 
 // System: bool rhs(double t, const Vec& y, Vec& dy)   false if dy is not finite
 //         void roots(double t, const Vec& y, double* g) the n_roots switching functions
+// and, for an IMEX method, the stiff part L(t) y of the right-hand side, linear in y:
+//         void stiff_rhs(double t, const Vec& y, Vec& dy)             dy = L(t) y
+//         void stiff_solve(double t, double hg, const Vec& z, Vec& y) y = z + hg L(t) y
 template <int N, class System, int MaxRoots>
-class ExplicitRk {
+class RungeKutta {
  public:
   using Vec = Eigen::Matrix<double, N, 1>;
 
-  ExplicitRk(const Tableau& tableau, System& system) : tab_(tableau), sys_(system) {}
+  RungeKutta(RkMethod method, System& system) : sys_(system) { set_method(method); }
+
+  // Takes effect at the next restart.
+  void set_method(RkMethod method) {
+    tab_ = method.explicit_part;
+    imp_ = method.implicit_part;
+  }
+  bool imex() const { return imp_ != nullptr; }
 
   void set_tolerances(double rtol, double atol, double max_step) {
     rtol_ = rtol;
@@ -148,15 +168,66 @@ class ExplicitRk {
     const double d2 = norm(f1 - f_) / h0;
     const double dmax = std::max(d1, d2);
     const double h1 = dmax <= 1e-15 ? std::max(1e-6, h0 * 1e-3)
-                                    : std::pow(0.01 / dmax, 1.0 / (tab_.order + 1));
+                                    : std::pow(0.01 / dmax, 1.0 / (tab_->order + 1));
     return std::min({100.0 * h0, h1, max_step_});
+  }
+
+  // Stage derivatives of one attempt of size h; false on a non-finite value. Explicit: k_ holds
+  // f. IMEX: k_ holds the explicit part f - L y and ki_ the implicit one L y, each stage solved
+  // for its diagonal term.
+  template <bool Imex>
+  bool stages(double h) {
+    const Tableau& E = *tab_;
+    if constexpr (Imex) {
+      sys_.stiff_rhs(t_, y_, ki_[0]);
+      k_[0] = f_ - ki_[0];
+    } else {
+      k_[0] = f_;
+    }
+    for (int i = 1; i < E.stages; ++i) {
+      stage_ = y_;
+      for (int n = 0; n < E.n_terms[i]; ++n) {
+        const int j = E.term[i][n];
+        stage_.noalias() += (h * E.a[i][j]) * k_[j];
+      }
+      const double t_i = t_ + E.c[i] * h;
+      if constexpr (Imex) {
+        const Tableau& I = *imp_;
+        for (int n = 0; n < I.n_terms[i]; ++n) {
+          const int j = I.term[i][n];
+          stage_.noalias() += (h * I.a[i][j]) * ki_[j];
+        }
+        if (I.diagonal[i] != 0.0) {
+          sys_.stiff_solve(t_i, h * I.diagonal[i], stage_, solved_);
+          stage_ = solved_;
+        }
+        if (!eval(t_i, stage_, k_[i])) return false;
+        sys_.stiff_rhs(t_i, stage_, ki_[i]);
+        k_[i] -= ki_[i];
+      } else {
+        if (!eval(t_i, stage_, k_[i])) return false;
+      }
+    }
+    y_new_ = y_;
+    err_.setZero();
+    for (int j = 0; j < E.stages; ++j) {
+      if (E.b[j] != 0.0) y_new_.noalias() += (h * E.b[j]) * k_[j];
+      if (E.e[j] != 0.0) err_.noalias() += (h * E.e[j]) * k_[j];
+      if constexpr (Imex) {
+        if (imp_->b[j] != 0.0) y_new_.noalias() += (h * imp_->b[j]) * ki_[j];
+        if (imp_->e[j] != 0.0) err_.noalias() += (h * imp_->e[j]) * ki_[j];
+      }
+    }
+    return true;
   }
 
   // One accepted step from t_, no further than t_stop; keeps the previous point for output.
   int step(double t_stop) {
-    const int s = tab_.stages;
     const double eps = std::numeric_limits<double>::epsilon();
-    const double k_exp = 1.0 / (std::min(tab_.order, tab_.embedded_order) + 1);
+    const int order = imp_ ? std::min(tab_->order, imp_->order) : tab_->order;
+    const int embedded = imp_ ? std::min(tab_->embedded_order, imp_->embedded_order)
+                              : tab_->embedded_order;
+    const double k_exp = 1.0 / (std::min(order, embedded) + 1);
     int error_fails = 0, rhs_fails = 0;
     bool rejected = false;
     while (true) {
@@ -167,23 +238,8 @@ class ExplicitRk {
         to_stop = true;
       }
       if (h <= 16.0 * eps * std::max(std::fabs(t_), 1.0)) return RkErrorFailure;
-      k_[0] = f_;
-      bool finite = true;
-      for (int i = 1; i < s && finite; ++i) {
-        stage_ = y_;
-        for (int n = 0; n < tab_.n_terms[i]; ++n) {
-          const int j = tab_.term[i][n];
-          stage_.noalias() += (h * tab_.a[i][j]) * k_[j];
-        }
-        finite = eval(t_ + tab_.c[i] * h, stage_, k_[i]);
-      }
+      bool finite = imp_ ? stages<true>(h) : stages<false>(h);
       if (finite) {
-        y_new_ = y_;
-        err_.setZero();
-        for (int j = 0; j < s; ++j) {
-          if (tab_.b[j] != 0.0) y_new_.noalias() += (h * tab_.b[j]) * k_[j];
-          if (tab_.e[j] != 0.0) err_.noalias() += (h * tab_.e[j]) * k_[j];
-        }
         const double t_new = to_stop ? t_stop : t_ + h;
         finite = y_new_.allFinite() && eval(t_new, y_new_, f_new_) &&
                  second_derivative(t_new, y_new_, f_new_, h, d2_new_);
@@ -212,7 +268,10 @@ class ExplicitRk {
           ++counters_.error_test_fails;
           rejected = true;
           if (++error_fails >= kMaxErrorFails) return RkErrorFailure;
-          h_ = h * std::clamp(0.9 * std::pow(err, -k_exp), 0.1, 0.9);
+          // From the second failure on, cut hard (as CVODE does after its third): an error that
+          // does not shrink with h, e.g. the fast transient of a stiff band just entered, is
+          // only left behind once h is near its time constant.
+          h_ = h * std::clamp(0.9 * std::pow(err, -k_exp), 0.1, error_fails >= 2 ? 0.25 : 0.9);
           continue;
         }
       }
@@ -305,10 +364,11 @@ class ExplicitRk {
     pending_root_ = true;
   }
 
-  static constexpr int kMaxErrorFails = 10;
+  static constexpr int kMaxErrorFails = 15;
   static constexpr int kMaxRhsFails = 10;
 
-  const Tableau& tab_;
+  const Tableau* tab_ = nullptr;
+  const Tableau* imp_ = nullptr;
   System& sys_;
   double rtol_ = 1e-6, atol_ = 1e-8, max_step_ = std::numeric_limits<double>::infinity();
   int n_roots_ = 0;
@@ -316,8 +376,8 @@ class ExplicitRk {
   double t_ = 0.0, t_prev_ = 0.0, h_ = 0.0, h_last_ = 0.0, err_prev_ = 1.0;
   Vec y_ = Vec::Zero(), f_ = Vec::Zero(), y_prev_ = Vec::Zero(), f_prev_ = Vec::Zero();
   Vec d2_ = Vec::Zero(), d2_prev_ = Vec::Zero();  // y'' at both ends of the last step
-  Vec y_new_, f_new_, d2_new_, err_, stage_, out_ = Vec::Zero(), probe_, y_root_;
-  std::array<Vec, kMaxStages> k_;
+  Vec y_new_, f_new_, d2_new_, err_, stage_, solved_, out_ = Vec::Zero(), probe_, y_root_;
+  std::array<Vec, kMaxStages> k_, ki_;
   std::array<double, MaxRoots> g_{}, g_probe_{};
   std::array<int, MaxRoots> root_dir_{};
   bool pending_root_ = false;
