@@ -101,7 +101,8 @@ def bound_experiments(params: cj.ClutchParameters, repeat: int) -> list[dict]:
             **{"compliances.input_shaft.stiffness": 10 * k}),
         "rtol 1e-4": params.replace(**{"solver.rtol": 1e-4}),
         "rtol 1e-8": params.replace(**{"solver.rtol": 1e-8}),
-        "max BDF order 2": params.replace(**{"solver.max_order": 2}),
+        "exact stick-slip friction (no band)": params.replace(
+            **{"clutch.friction_model": "stick-slip"}),
     }
     out = []
     for name, p in cases.items():
@@ -109,6 +110,28 @@ def bound_experiments(params: cj.ClutchParameters, repeat: int) -> list[dict]:
         out.append({"case": name, "steps": r.stats.steps,
                     "error_test_failures": r.stats.error_test_failures, "time_s": best,
                     "judder_frequency_hz": r.metrics["judder_frequency_hz"]})
+    return out
+
+
+BAND_WIDTHS = (0.4, 0.2, 0.1, 0.05, 0.02, 0.01, 0.002)  # Karnopp band half-width [rad/s]
+
+
+def band_width_crossover(params: cj.ClutchParameters, repeat: int) -> list[dict]:
+    """Time per engagement against the band's stiffness, per method: where 'auto' switches
+    from explicit Verner to IMEX in the band (cpp/model.hpp, kExplicitBandLimit)."""
+    model = params.to_native()
+    omega = model.fastest_spring_frequency
+    out = []
+    for w0 in BAND_WIDTHS:
+        p = params.replace(**{"clutch.karnopp_band": w0})
+        row = {"band_rad_s": w0, "band_eigenvalue_per_s": p.to_native().band_eigenvalue,
+               "fastest_spring_rad_s": omega}
+        row["ratio"] = row["band_eigenvalue_per_s"] / omega
+        for meth in ("erk", "imex", "bdf", "auto"):
+            q = p.replace(**{"solver.method": meth})
+            best, _, r = timed(lambda q=q: cj.simulate(q, rtol=RTOL, atol=ATOL), repeat)
+            row[meth] = {"time_s": best, "steps": r.stats.steps}
+        out.append(row)
     return out
 
 
@@ -152,6 +175,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {b['case']:36s} {b['steps']:6d} steps {b['error_test_failures']:4d} etf "
               f"{b['time_s'] * 1e3:7.2f} ms  judder {b['judder_frequency_hz']:.2f} Hz")
 
+    crossover = band_width_crossover(p, max(3, repeat // 5))
+    print("\nband width (lining B): time [ms] and steps per method; 'auto' takes IMEX in the band "
+          "when |lambda| / omega_fast > 10")
+    print(f"  {'band':>6s} {'|lam|/w':>8s}" + "".join(f" {m:>15s}" for m in ("erk", "imex", "bdf", "auto")))
+    for row in crossover:
+        print(f"  {row['band_rad_s']:6.3f} {row['ratio']:8.1f}" + "".join(
+            f" {row[m]['time_s'] * 1e3:7.2f} ({row[m]['steps']:5d})" for m in ("erk", "imex", "bdf", "auto")))
+
     report = {
         "benchmark": "bench_simulate", "rtol": RTOL, "atol": ATOL, "repeat": repeat,
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
@@ -159,6 +190,7 @@ def main(argv: list[str] | None = None) -> int:
                     "numpy": np.__version__, "scipy": scipy.__version__,
                     "clutchjudder": cj.__version__, "sundials": _core.SUNDIALS_VERSION},
         "cases": rows, "steps_by_phase_B": phases, "bound_experiments_B": bounds,
+        "band_width_crossover_B": crossover,
     }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -184,10 +184,10 @@ def build_methods(status: dict) -> list[Method]:
     nm_ = _peers.native_methods()
     default = cj.paper_parameters(LINING).solver
     dmeth = getattr(default, "method", None)
-    notes = {"auto": "ARKODE explicit Verner 8(7) outside the Karnopp band, CVODES BDF "
-                     "(analytic Jacobian) inside it",
+    notes = {"auto": "native fixed-size Runge-Kutta: explicit Verner 8(7) while slipping, "
+                     "IMEX ARK5(4) (band coupling implicit) in the stiff Karnopp band",
              "bdf": "CVODES BDF everywhere, analytic Jacobian",
-             "erk": "ARKODE explicit Verner 8(7) everywhere"}
+             "erk": "native fixed-size explicit Verner 8(7) everywhere"}
     m = [Method("native", f"clutchjudder.simulate{f' ({dmeth}, default)' if dmeth else ''}",
                 "native", _peers.native_simulate_runner(),
                 note=(notes.get(dmeth, "C++ CVODE BDF, analytic Jacobian")

@@ -101,7 +101,7 @@ Engagement& thread_engagement() {
 
 RunOptions run_options(double rtol, double atol, long max_steps, long max_events, double max_step,
                        int max_order, bool stability_limit_detection, int method) {
-  if (method < MethodBdf || method > MethodAuto) throw std::invalid_argument("method: 0, 1 or 2");
+  if (method < MethodBdf || method > MethodImex) throw std::invalid_argument("method: 0 to 3");
   RunOptions opt;
   opt.method = method;
   opt.rtol = rtol;
@@ -240,6 +240,12 @@ PYBIND11_MODULE(_core, mod) {
            py::arg("release_h"), py::arg("exact_stick_slip") = false)
       .def_readonly("exact_stick_slip", &ModelData::exact_stick_slip)
       .def_readonly("contact_time", &ModelData::contact_time)
+      .def_property_readonly("band_eigenvalue", &band_eigenvalue,
+                             "largest |eigenvalue| of the Karnopp band coupling [1/s]")
+      .def_property_readonly("fastest_spring_frequency", &fastest_spring_frequency,
+                             "angular frequency of the stiffest spring on its two bodies [rad/s]")
+      .def_property_readonly("band_is_stiff", &band_is_stiff,
+                             "whether 'auto' takes the IMEX method in the Karnopp band")
       .def("clamp_load",
            [](const ModelData& m, double t) {
              double fn, dfn;

@@ -398,7 +398,8 @@ struct Engagement::Impl {
   // for explicit Verner everywhere.
   Stepper* stepper_for(const Mode& mode, int method, bool stiff_band) {
     if (method == MethodBdf) return bdf.get();
-    erk->use_imex(method == MethodAuto && mode.friction == Band && stiff_band);
+    erk->use_imex(mode.friction == Band &&
+                  (method == MethodImex || (method == MethodAuto && stiff_band)));
     return erk.get();
   }
 };

@@ -1,6 +1,7 @@
-// One clutch engagement integrated by CVODES (BDF, Newton, dense direct solver with
-// the analytic Jacobian), with the model's switching surfaces located as roots and
-// the integrator restarted at each one, so no step straddles a kink (MODEL.md 6).
+// One clutch engagement, integrated by our fixed-size Runge-Kutta methods (explicit Verner
+// 8(7); IMEX ARK5(4) in a stiff Karnopp band) or by CVODES BDF with the analytic Jacobian,
+// with the model's switching surfaces located as roots and the integrator restarted at each
+// one, so no step straddles a kink (MODEL.md 6).
 //
 // An Engagement owns its SUNDIALS objects (RAII) and can be run again and again
 // with other parameters: one instance per thread, reused between samples.
@@ -64,8 +65,9 @@ struct SolverStats {
 // How the phases between switches are integrated.
 enum Method : int {
   MethodBdf = 0,   // CVODES BDF everywhere
-  MethodErk = 1,   // ARKODE explicit Verner 8(7) everywhere
-  MethodAuto = 2,  // BDF in the stiff Karnopp band, explicit elsewhere
+  MethodErk = 1,   // explicit Verner 8(7) everywhere (runge_kutta.hpp)
+  MethodAuto = 2,  // Verner, but IMEX ARK5(4) in a stiff Karnopp band (band_is_stiff)
+  MethodImex = 3,  // Verner, but IMEX ARK5(4) in every Karnopp band
 };
 
 struct RunOptions {

@@ -117,3 +117,33 @@ def test_step_size_is_set_by_the_fastest_mode():
     _, _, tight = run("erk", 1e-6, t)
     assert loose["steps"] >= T_END * omega / 4.5
     assert tight["steps"] <= 2.5 * loose["steps"]
+
+
+def test_band_stiffness_by_hand():
+    # Eq. 7's coupling s = min(M_e, 2 R mu(R w0) F_max) / w0 on J0 and J1 (MODEL.md 3), and
+    # the input shaft on hub and gearbox (Table 3 row 2: 150 N m/deg)
+    p = cj.paper_parameters("B")
+    m = p.to_native()
+    lam = 200.0 / 0.1 * (1 / p.inertias.flywheel + 1 / p.inertias.disc)  # capped at M_e
+    assert m.band_eigenvalue == pytest.approx(lam, rel=1e-12)
+    k = 150.0 * 180 / math.pi
+    assert m.fastest_spring_frequency == pytest.approx(
+        math.sqrt(k * (1 / p.inertias.hub + 1 / p.inertias.gearbox)), rel=1e-12)
+    assert m.band_is_stiff  # 11.6 > 10
+    assert not p.replace(**{"clutch.karnopp_band": 0.2}).to_native().band_is_stiff
+
+
+@pytest.mark.parametrize("band", [0.1, 0.01, 0.002])
+def test_imex_band_agrees_with_bdf_and_does_not_depend_on_the_band_stiffness(band):
+    # IMEX (band coupling implicit) against CVODES BDF, a separate implementation, both at
+    # rtol 1e-9 (measured: lock-up within 3e-10 s, speeds within 2.4e-4 rad/s, mostly BDF's
+    # error on the rows); the IMEX step count stays flat while the band gets 50x stiffer
+    # (measured 1,500-1,710 steps at rtol 1e-6), where explicit Verner needs 1,700-43,600
+    p = cj.paper_parameters("B").replace(**{"clutch.karnopp_band": band})
+    a = cj.simulate(p.replace(**{"solver.method": "imex"}), rtol=1e-9, atol=1e-11)
+    b = cj.simulate(p.replace(**{"solver.method": "bdf"}), rtol=1e-9, atol=1e-11)
+    assert abs(a.lockup_time - b.lockup_time) < 1e-7
+    for body in ("flywheel", "disc", "gearbox", "vehicle"):
+        assert np.abs(a.speed[body] - b.speed[body]).max() < 1e-3, body  # of 105 rad/s
+    steps = cj.simulate(p.replace(**{"solver.method": "imex"})).stats.steps
+    assert steps < 2000

@@ -10,11 +10,12 @@ Error bounds are in units of the requested rtol. The global error of an undamped
 oscillator grows with the number of cycles, and the 449 Hz hub-gearbox mode runs ~350
 cycles between contact and t_end, so the global/local ratio is large: at rtol 1e-6,
 atol 1e-10 the measured max|speed error| / (rtol max|speed|) was, for the default method
-(explicit Verner 8(7)), 41 (A), 28 (B), 28 (A as-printed), 3.9 (A damped), 2.5 (B coasting,
-damped), and the worst twist ratio (the input shaft, i.e. the 449 Hz mode) 112, 79, 76, 18,
-16; for BDF everywhere 342, 569, 1312, 59, 14 and 1005, 1593, 3725, 173, 82. The bounds
-below leave 3-5x margin over the worst case of each, and test_error_bounds_catch_wrong_terms shows that each of them still
-fails on a 2x (or 1 %) error in any single term of the model.
+(Verner 8(7) while slipping, IMEX ARK5(4) in the band), 6.8 (A), 6.5 (B), 28 (A as-printed),
+7.4 (A damped), 57 (B coasting, damped), and the worst twist ratio (the input shaft, i.e.
+the 449 Hz mode) 20, 18, 83, 4, 15; for BDF everywhere 342, 569, 1312, 59, 14 and 1005,
+1593, 3725, 173, 82. The bounds below leave 3-12x margin over the worst case of each, and
+test_error_bounds_catch_wrong_terms shows that each of them still fails on a 2x (or 1 %)
+error in any single term of the model.
 """
 
 from __future__ import annotations
@@ -42,9 +43,9 @@ NATIVE_RTOL, NATIVE_ATOL = 1e-6, 1e-10  # atol << rtol x smallest twist scale (2
 C_SPEED = 4000.0    # max|dw| <= C_SPEED rtol max|w|            (measured <= 1312, BDF)
 C_TWIST = 15000.0   # max|dth_c| <= C_TWIST rtol max|th_c| each   (measured <= 3725, BDF)
 DT_LOCK = 3e-6      # |lock-up time error| [s] at rtol 1e-6      (measured <= 5.6e-7, BDF)
-# The default method (explicit Verner 8(7) in the paper's band) is held to bounds 5-10x
-# tighter, over its measured <= 41, 112 and 5.7e-9 s.
-TIGHT = {"auto": (200.0, 1000.0, 5e-8), "bdf": (C_SPEED, C_TWIST, DT_LOCK)}
+# The default method is held to bounds 5-20x tighter, over its measured <= 57, 83 and
+# 1.2e-10 s.
+TIGHT = {"auto": (200.0, 1000.0, 1e-8), "bdf": (C_SPEED, C_TWIST, DT_LOCK)}
 C_ENERGY = 2.0      # energy residuals <= C_ENERGY rtol E_kin(0)  (see the tests)
 
 CASES = {
@@ -145,12 +146,9 @@ def test_error_bounds_catch_wrong_terms(name):
 
 
 def test_convergence_with_rtol():
-    # the native error against the tight reference falls as rtol falls, and stays within the
-    # bounds in units of rtol at every level. It does not fall in proportion: at loose rtol the
-    # explicit step is held by the stability of the 449 Hz mode, not by accuracy, so the error
-    # is far below the tolerance (measured speed errors / rtol 2.4, 41, 418 and twist errors
-    # / rtol 6.7, 112, 1278 for rtol 1e-4, 1e-6, 1e-8, atol = 1e-4 rtol; errors 2.4e-4,
-    # 4.1e-5, 4.2e-6 in units of max|w|).
+    # the native error against the tight reference falls as rtol falls, roughly in
+    # proportion (default method: measured speed errors / rtol 15, 6.8, 2.7 and twist errors
+    # / rtol 43, 20, 7.7 for rtol 1e-4, 1e-6, 1e-8, atol = 1e-4 rtol)
     ref = reference("A")
     levels = [1e-4, 1e-6, 1e-8]
     e_w, e_th = [], []
@@ -160,7 +158,9 @@ def test_convergence_with_rtol():
         e_w.append(ew * rtol)
         e_th.append(eth.max() * rtol)
     for e in (e_w, e_th):
-        assert all(e[i + 1] < e[i] / 4 for i in range(len(e) - 1)), e  # >= 4x per 100x in rtol
+        ratios = np.array(e) / np.array(levels)
+        assert all(e[i + 1] < e[i] / 10 for i in range(len(e) - 1)), e  # monotone, >= 10x
+        assert ratios.max() / ratios.min() < 10, ratios  # error ~ rtol within a factor 10
 
 
 def test_reference_is_method_and_start_independent():

@@ -32,7 +32,7 @@ PAPER_CUSHION_CURVE: tuple[tuple[float, float], ...] = (
     (0.6, 0.34), (0.7, 0.47), (0.8, 0.62), (0.9, 0.795), (1.0, 1.0),
 )
 FRICTION_MODELS = ("karnopp", "stick-slip")
-SOLVER_METHODS = {"bdf": 0, "erk": 1, "auto": 2}  # codes of the native core
+SOLVER_METHODS = {"bdf": 0, "erk": 1, "auto": 2, "imex": 3}  # codes of the native core
 LINEAR_RELEASE: tuple[tuple[float, float], ...] = ((0.0, 0.0), (1.0, 1.0))
 
 
@@ -301,7 +301,7 @@ class Vehicle(_Group):
 
 @dataclass(frozen=True)
 class SolverOptions(_Group):
-    """Integration settings (CVODES BDF and ARKODE explicit Runge-Kutta) and the output grid."""
+    """Integration settings (native Runge-Kutta or CVODES BDF) and the output grid."""
 
     _prefix = "solver"
     t_end: float = quantity(5.0, "s", "Sec. 4.2: the 5 s engagement", "end of the simulation",
@@ -317,9 +317,10 @@ class SolverOptions(_Group):
     max_step: float = quantity(0.0, "s", "assumed", "largest step (0: unlimited)", "nonnegative")
     method: str = field(default="auto", metadata={
         "unit": "-", "source": "measured (benchmarks/bench_simulate.py)",
-        "doc": "'auto': CVODES BDF in the stiff Karnopp band, ARKODE explicit Verner 8(7) "
-               "elsewhere; 'bdf' or 'erk' everywhere ('erk' is slow, and may run out of steps, "
-               "in a narrow Karnopp band: the band is stiff)"})
+        "doc": "'auto': explicit Verner 8(7) while slipping or stuck and in a mildly stiff "
+               "Karnopp band, IMEX ARK5(4) (the band coupling implicit) in a stiff one; "
+               "'imex': IMEX in every band; 'erk': Verner everywhere (slow in a narrow band: "
+               "the band is stiff); 'bdf': CVODES BDF everywhere"})
     max_order: float = quantity(5, "-", "CVODE default", "largest BDF order, 1 to 5", "positive")
     stability_limit_detection: bool = field(default=False, metadata={
         "unit": "-", "source": "CVODE option (off: measured slower on the paper's cases)",

@@ -48,7 +48,7 @@ class SolverStats:
     root_function_evals: int
     restarts: int
     last_step: float
-    explicit_steps: int = 0  # of the steps, those of the explicit Runge-Kutta method
+    explicit_steps: int = 0  # of the steps, those of the Runge-Kutta methods (explicit or IMEX)
 
 
 class Result:
