@@ -4,6 +4,7 @@
 // linings.  Built once at set-up; evaluation allocates nothing.
 #pragma once
 
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -16,11 +17,45 @@ enum class Extrapolation { Clamp, Linear };
 struct HermiteCurve {
   std::vector<double> x, y, slope;
   Extrapolation outside = Extrapolation::Clamp;
+  // Set by prepare(): each interval's cubic in powers of (u - x_i), and, for equally spaced
+  // knots, 1 / spacing so the interval is found without a search. The right-hand side
+  // evaluates two curves per call; this halves its cost.
+  std::vector<std::array<double, 4>> power;
+  double inv_spacing = 0.0;  // 0: knots not equally spaced
 
   bool empty() const { return x.empty(); }
 
+  void prepare() {
+    const std::size_t n = x.size();
+    power.assign(n > 1 ? n - 1 : 0, {});
+    for (std::size_t i = 0; i + 1 < n; ++i) {
+      const double h = x[i + 1] - x[i], d = (y[i + 1] - y[i]) / h;
+      power[i] = {y[i], slope[i], (3 * d - 2 * slope[i] - slope[i + 1]) / h,
+                  (slope[i] + slope[i + 1] - 2 * d) / (h * h)};
+    }
+    inv_spacing = 0.0;
+    if (n > 2) {
+      const double dx = (x[n - 1] - x[0]) / static_cast<double>(n - 1);
+      bool uniform = true;
+      for (std::size_t i = 0; i < n; ++i)
+        uniform = uniform && std::fabs(x[i] - (x[0] + dx * static_cast<double>(i))) <= 1e-12 * dx;
+      if (uniform) inv_spacing = 1.0 / dx;
+    } else if (n == 2) {
+      inv_spacing = 1.0 / (x[1] - x[0]);
+    }
+  }
+
   // Index i of the interval [x_i, x_{i+1}] that holds u (u inside the range).
   std::size_t interval(double u) const {
+    const std::size_t last = x.size() - 2;
+    if (inv_spacing > 0.0) {
+      const std::size_t i = static_cast<std::size_t>((u - x[0]) * inv_spacing);
+      // rounding at a knot: step back or forward to the interval that really holds u
+      if (i > last) return last;
+      if (u < x[i] && i > 0) return i - 1;
+      if (u >= x[i + 1] && i < last) return i + 1;
+      return i;
+    }
     std::size_t lo = 0, hi = x.size() - 1;
     while (hi - lo > 1) {
       const std::size_t mid = (lo + hi) / 2;
@@ -44,15 +79,10 @@ struct HermiteCurve {
       return;
     }
     const std::size_t i = interval(u);
-    const double h = x[i + 1] - x[i];
-    const double s = (u - x[i]) / h;
-    const double s2 = s * s, s3 = s2 * s;
-    const double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s;
-    const double h01 = -2 * s3 + 3 * s2, h11 = s3 - s2;
-    value = h00 * y[i] + h10 * h * slope[i] + h01 * y[i + 1] + h11 * h * slope[i + 1];
-    const double d00 = (6 * s2 - 6 * s) / h, d10 = 3 * s2 - 4 * s + 1;
-    const double d01 = (-6 * s2 + 6 * s) / h, d11 = 3 * s2 - 2 * s;
-    deriv = d00 * y[i] + d10 * slope[i] + d01 * y[i + 1] + d11 * slope[i + 1];
+    const std::array<double, 4>& c = power[i];
+    const double s = u - x[i];
+    value = c[0] + s * (c[1] + s * (c[2] + s * c[3]));
+    deriv = c[1] + s * (2 * c[2] + s * 3 * c[3]);
   }
 
   double operator()(double u) const {
@@ -100,6 +130,7 @@ inline HermiteCurve make_pchip(std::vector<double> x, std::vector<double> y, Ext
   c.x = std::move(x);
   c.y = std::move(y);
   c.outside = outside;
+  c.prepare();
   return c;
 }
 

@@ -114,6 +114,7 @@ struct ModelData {
 
   // Derived at set-up (finalize()).
   double contact_time = 0.0;  // first t with travel(t) = plate_travel - cushion_travel [s]
+  double inv_release_time = 0.0, inv_cushion_travel = 0.0;  // reciprocals for the RHS
 
   void finalize();
 };
@@ -123,18 +124,20 @@ inline void clamp_load(const ModelData& m, double t, double& fn, double& dfn_dt)
   fn = 0.0;
   dfn_dt = 0.0;
   if (t <= m.contact_time) return;
-  const double tau = t / m.release_time;
+  const double tau = t * m.inv_release_time;
   double h, dh;
   m.release.eval(tau, h, dh);
-  const double u = (m.plate_travel * h - (m.plate_travel - m.cushion_travel)) / m.cushion_travel;
+  const double u = (m.plate_travel * h - (m.plate_travel - m.cushion_travel)) * m.inv_cushion_travel;
   if (u <= 0.0) return;
   double g, dg;
   m.cushion.eval(u, g, dg);
   fn = m.max_clamp_load * g;
-  dfn_dt = m.max_clamp_load * dg * (m.plate_travel * dh / m.release_time) / m.cushion_travel;
+  dfn_dt = m.max_clamp_load * dg * (m.plate_travel * dh * m.inv_release_time) * m.inv_cushion_travel;
 }
 
 inline void ModelData::finalize() {
+  inv_release_time = 1.0 / release_time;
+  inv_cushion_travel = 1.0 / cushion_travel;
   // Contact: first time at which the plate travel reaches the cushion; bisection on the
   // monotone release profile.
   const double target = (plate_travel - cushion_travel) / plate_travel;

@@ -53,6 +53,25 @@ def test_clamp_load_is_continuous_and_monotone():
                                                      rel=1e-10)
 
 
+@pytest.mark.parametrize("knots", ["uniform", "uneven"])
+def test_clamp_load_matches_scipy_pchip_everywhere(knots):
+    # the curves are evaluated from per-interval power-form cubics, found by index arithmetic
+    # on equally spaced knots (the paper's cushion curve) and by bisection otherwise
+    curve = np.array(PAPER.clutch.cushion_curve)
+    if knots == "uneven":
+        curve = np.array([[0.0, 0.0], [0.07, 0.01], [0.2, 0.04], [0.45, 0.16], [0.5, 0.235],
+                          [0.81, 0.63], [0.9, 0.795], [1.0, 1.0]])
+    model = PAPER.replace(**{"clutch.cushion_curve": tuple(map(tuple, curve))}).to_native()
+    ref = PchipInterpolator(curve[:, 0], curve[:, 1])
+    t_knots = (3.8e-3 + curve[:, 0] * 0.7e-3) / 0.9e-3
+    t = np.concatenate([np.linspace(4.2223, 4.9999, 997), t_knots[1:-1],
+                        np.nextafter(t_knots[1:-1], 0), np.nextafter(t_knots[1:-1], 9)])
+    u = (0.9e-3 * t - 3.8e-3) / 0.7e-3
+    native = np.array([model.clamp_load(x) for x in t])
+    assert np.allclose(native[:, 0], 6000 * ref(u), rtol=1e-12, atol=1e-9)
+    assert np.allclose(native[:, 1], 6000 * ref.derivative()(u) * 0.9 / 0.7, rtol=1e-9, atol=1e-6)
+
+
 def test_damper_torque_by_hand_and_continuous_at_breaks():
     d = PAPER.damper
     cases = {1 * DEG: 2.0, 3 * DEG: 6.0, 5 * DEG: 6.0 + 40.0, -1 * DEG: -2.0, -2 * DEG: -4.0,
