@@ -20,17 +20,44 @@ double peak_to_peak(const std::vector<double>& x) {
   return *mm.second - *mm.first;
 }
 
-// |sum_k w_k x_k exp(-2 pi i f t_k)| on a uniform grid t_k = t0 + k dt, by a rotating
-// phasor (one complex multiply per sample instead of a sine and a cosine).
-double amplitude(const std::vector<double>& wx, double dt, double f) {
-  const std::complex<double> step = std::polar(1.0, -2.0 * kPi * f * dt);
-  std::complex<double> phasor(1.0, 0.0), sum(0.0, 0.0);
-  for (std::size_t k = 0; k < wx.size(); ++k) {
-    sum += wx[k] * phasor;
-    phasor *= step;
-    if ((k & 63) == 63) phasor /= std::abs(phasor);  // keep |phasor| = 1 over long records
+// |sum_k w_k x_k exp(-2 pi i f_j t_k)| for up to four frequencies f_j at once, on a uniform
+// grid t_k = t0 + k dt, by rotating phasors (one complex multiply per sample instead of a sine
+// and a cosine). Written in real arithmetic: std::complex's operator* calls __muldc3 for its
+// NaN checks, and one chain at a time waits on its own latency; four run side by side.
+void amplitudes(const std::vector<double>& wx, double dt, const double* f, int count, double* out) {
+  constexpr int W = 4;
+  double step_re[W], step_im[W], p_re[W], p_im[W], s_re[W], s_im[W];
+  for (int j = 0; j < W; ++j) {
+    const double phase = -2.0 * kPi * (j < count ? f[j] : f[0]) * dt;
+    step_re[j] = std::cos(phase);
+    step_im[j] = std::sin(phase);
+    p_re[j] = 1.0; p_im[j] = 0.0; s_re[j] = 0.0; s_im[j] = 0.0;
   }
-  return std::abs(sum);
+  for (std::size_t k = 0; k < wx.size(); ++k) {
+    const double x = wx[k];
+    for (int j = 0; j < W; ++j) {
+      s_re[j] += x * p_re[j];
+      s_im[j] += x * p_im[j];
+      const double re = p_re[j] * step_re[j] - p_im[j] * step_im[j];
+      const double im = p_re[j] * step_im[j] + p_im[j] * step_re[j];
+      p_re[j] = re;
+      p_im[j] = im;
+    }
+    if ((k & 63) == 63) {  // keep |phasor| = 1 over long records
+      for (int j = 0; j < W; ++j) {
+        const double r = std::hypot(p_re[j], p_im[j]);
+        p_re[j] /= r;
+        p_im[j] /= r;
+      }
+    }
+  }
+  for (int j = 0; j < count; ++j) out[j] = std::hypot(s_re[j], s_im[j]);
+}
+
+double amplitude(const std::vector<double>& wx, double dt, double f) {
+  double a;
+  amplitudes(wx, dt, &f, 1, &a);
+  return a;
 }
 
 }  // namespace
@@ -65,10 +92,15 @@ double dominant_frequency(const double* t, const double* x, int n, double f_low,
     wx[k] = w * (x[k] - icept - slope * (t[k] - t[0]));
   }
   const double df = 1.0 / (8.0 * T);
+  std::vector<double> grid;
+  for (double f = f_low; f <= f_high + 1e-12; f += df) grid.push_back(f);
   double best_f = f_low, best_a = -1.0;
-  for (double f = f_low; f <= f_high + 1e-12; f += df) {
-    const double a = amplitude(wx, dt, f);
-    if (a > best_a) { best_a = a; best_f = f; }
+  for (std::size_t j = 0; j < grid.size(); j += 4) {
+    const int count = static_cast<int>(std::min<std::size_t>(4, grid.size() - j));
+    double a[4];
+    amplitudes(wx, dt, grid.data() + j, count, a);
+    for (int i = 0; i < count; ++i)
+      if (a[i] > best_a) { best_a = a[i]; best_f = grid[j + i]; }
   }
   if (!(best_a > 0.0)) return kNaN;
   // Golden-section refinement of the maximum between the neighbouring grid points.

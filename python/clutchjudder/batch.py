@@ -1,6 +1,6 @@
 """Many engagements at native speed: ``run_batch(params_list, threads=2)``.
 
-The samples are simulated in C++ on a pool of threads (GIL released, one reusable CVODE
+The samples are simulated in C++ on a pool of threads (GIL released, one reusable integrator
 workspace per thread) and only their metrics are kept (and, when asked, rows decimated to a
 coarser rate), so memory does not grow with the trajectories. Results are bit-identical
 whatever the number of threads, and identical to ``simulate(p).metrics``.
@@ -28,11 +28,11 @@ class BatchResult:
 
     metrics: dict[str, np.ndarray]  # name -> (n,) float64; NaN where the sample failed
     ok: np.ndarray                  # (n,) bool
-    flag: np.ndarray                # (n,) int, 0 when ok, else CVODE's flag (or ours)
+    flag: np.ndarray                # (n,) int, 0 when ok, else the integrator's flag (or ours)
     flag_name: list[str]            # "CV_SUCCESS" when ok
-    message: list[str]              # CVODE's message, "" when ok
+    message: list[str]              # the integrator's message, "" when ok
     t_reached: np.ndarray           # (n,) [s]
-    steps: np.ndarray               # (n,) CVODE steps
+    steps: np.ndarray               # (n,) integrator steps
     traces: np.ndarray | None       # (n, rows, len(COLUMNS)) when asked, else None
 
     def __len__(self) -> int:

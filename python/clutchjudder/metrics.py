@@ -29,7 +29,7 @@ Definitions (all on the output grid; the slip window is [contact, lock-up], or
 - ``vehicle_accel_pp_mps2``: max - min in the slip window of the dynamic fore-aft acceleration
   (T56 / J6 - M_f / (J1 + ... + J6)) r / (i_gbx i_dif) [m/s^2]: tyre force over mass less the
   rigid-chain acceleration.
-- ``energy_dissipated_J``: integral of M_f omega dt over the whole run (a CVODE quadrature) [J].
+- ``energy_dissipated_J``: integral of M_f omega dt over the whole run (integrated with the state) [J].
 - ``max_friction_torque_Nm``: largest |M_f| [N m]; ``final_speed_rpm``: flywheel speed at t_end.
 """
 

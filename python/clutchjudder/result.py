@@ -36,7 +36,7 @@ class Event:
 
 @dataclass(frozen=True)
 class SolverStats:
-    """CVODE counters summed over the run (the solver is restarted at every event)."""
+    """Integrator counters summed over the run (it is restarted at every event)."""
 
     steps: int
     rhs_evals: int

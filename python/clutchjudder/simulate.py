@@ -29,11 +29,11 @@ def simulate(
     rtol: float | None = None,
     atol: float | None = None,
 ) -> Result:
-    """Simulate one engagement with the C++ CVODE core (GIL released while it runs).
+    """Simulate one engagement with the C++ core (GIL released while it runs).
 
     Keyword arguments override ``params.solver``: ``t_end`` [s], ``output_rate_hz`` [Hz],
     ``rtol`` [-] and ``atol`` [rad, rad/s]. Raises :class:`IntegrationError` (with the
-    partial result) when CVODE fails, and :class:`ParameterError` on bad input.
+    partial result) when the integrator fails, and :class:`ParameterError` on bad input.
     """
     if not isinstance(params, ClutchParameters):
         raise TypeError(f"params must be ClutchParameters, not {type(params).__name__}")

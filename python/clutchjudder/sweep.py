@@ -6,7 +6,7 @@ of a tuple as ``"lining.coefficients[3]"``, or the lining itself by name), optio
 correlated through a Gaussian copula, and a design (random, full-factorial, Latin
 hypercube, Sobol, Saltelli). :func:`sweep` simulates every sample with the native batch
 runner (:func:`clutchjudder.batch.run_batch`) on a pool of threads or on a Dask cluster and
-returns a :class:`SweepResult`: one row per sample with its index, inputs, status, CVODE
+returns a :class:`SweepResult`: one row per sample with its index, inputs, status, integrator
 flag, message, step count and metrics, written to Parquet in chunk files as they complete.
 
 Reproducibility: sample ``i`` of a random design is drawn from
@@ -58,7 +58,7 @@ __all__ = [
 ]
 
 DESIGNS: tuple[str, ...] = ("random", "factorial", "lhs", "sobol", "saltelli")
-#: Row status: simulated ("ok"), CVODE failed ("failed"), the sampled values are not a valid
+#: Row status: simulated ("ok"), the integrator failed ("failed"), the sampled values are not a valid
 #: parameter set ("invalid", a ParameterError) or the batch runner raised ("error").
 STATUSES: tuple[str, ...] = ("ok", "failed", "invalid", "error")
 FORMAT = "clutchjudder-sweep/1"
@@ -893,7 +893,7 @@ def simulate_chunk(base: ClutchParameters | Mapping[str, Any], values: Mapping[s
 
     Returns the columns status, flag, message, steps and the metrics (NaN where the sample
     did not simulate). A sample whose values are invalid is ``"invalid"`` (with the
-    ParameterError's text), a CVODE failure ``"failed"`` (with its flag name and message).
+    ParameterError's text), an integrator failure ``"failed"`` (with its flag name and message).
     ``base`` may be a :meth:`ClutchParameters.to_dict` dict (as sent to Dask workers).
     """
     return _run_prepared(_prepare_chunk(base, values, count), threads)
@@ -1329,7 +1329,7 @@ class SweepResult:
 
     Columns: ``index``, one per swept parameter (its dotted name), ``status`` (one of
     :data:`STATUSES`), ``flag`` (``CV_SUCCESS``, the solver's flag name, ``ParameterError``...),
-    ``message`` (the reason a sample failed, '' when ok), ``steps`` (CVODE steps) and the
+    ``message`` (the reason a sample failed, '' when ok), ``steps`` (integrator steps) and the
     metrics of :attr:`Result.metrics` as float64 (NaN where a sample failed; booleans as
     0/1). Backed by the output folder when the sweep had one (read on demand).
     """
