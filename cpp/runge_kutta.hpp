@@ -185,18 +185,24 @@ class RungeKutta {
       k_[0] = f_;
     }
     for (int i = 1; i < E.stages; ++i) {
-      stage_ = y_;
+      // A local accumulator stays in registers; a member would be stored and reloaded at
+      // every term, as the compiler cannot rule out that it aliases the k_.
+      Vec acc = y_;
       for (int n = 0; n < E.n_terms[i]; ++n) {
         const int j = E.term[i][n];
-        stage_.noalias() += (h * E.a[i][j]) * k_[j];
+        acc.noalias() += (h * E.a[i][j]) * k_[j];
       }
-      const double t_i = t_ + E.c[i] * h;
       if constexpr (Imex) {
         const Tableau& I = *imp_;
         for (int n = 0; n < I.n_terms[i]; ++n) {
           const int j = I.term[i][n];
-          stage_.noalias() += (h * I.a[i][j]) * ki_[j];
+          acc.noalias() += (h * I.a[i][j]) * ki_[j];
         }
+      }
+      stage_ = acc;
+      const double t_i = t_ + E.c[i] * h;
+      if constexpr (Imex) {
+        const Tableau& I = *imp_;
         if (I.diagonal[i] != 0.0) {
           sys_.stiff_solve(t_i, h * I.diagonal[i], stage_, solved_);
           stage_ = solved_;
@@ -208,16 +214,20 @@ class RungeKutta {
         if (!eval(t_i, stage_, k_[i])) return false;
       }
     }
-    y_new_ = y_;
-    err_.setZero();
+    Vec sol = y_;
     for (int j = 0; j < E.stages; ++j) {
-      if (E.b[j] != 0.0) y_new_.noalias() += (h * E.b[j]) * k_[j];
-      if (E.e[j] != 0.0) err_.noalias() += (h * E.e[j]) * k_[j];
-      if constexpr (Imex) {
-        if (imp_->b[j] != 0.0) y_new_.noalias() += (h * imp_->b[j]) * ki_[j];
-        if (imp_->e[j] != 0.0) err_.noalias() += (h * imp_->e[j]) * ki_[j];
-      }
+      if (E.b[j] != 0.0) sol.noalias() += (h * E.b[j]) * k_[j];
+      if constexpr (Imex)
+        if (imp_->b[j] != 0.0) sol.noalias() += (h * imp_->b[j]) * ki_[j];
     }
+    y_new_ = sol;
+    Vec err = Vec::Zero();
+    for (int j = 0; j < E.stages; ++j) {
+      if (E.e[j] != 0.0) err.noalias() += (h * E.e[j]) * k_[j];
+      if constexpr (Imex)
+        if (imp_->e[j] != 0.0) err.noalias() += (h * imp_->e[j]) * ki_[j];
+    }
+    err_ = err;
     return true;
   }
 
