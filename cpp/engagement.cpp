@@ -284,12 +284,12 @@ struct ErkSystem {
   void stiff_rhs(double t, const ErkState& y, ErkState& dy) const {
     dy.setZero();
     const double torque = band_coupling(t) * (y[0] - y[1]);
-    dy[0] = -torque / u->model->inertia[0];
-    dy[1] = torque / u->model->inertia[1];
+    dy[0] = -torque * u->model->inv_inertia[0];
+    dy[1] = torque * u->model->inv_inertia[1];
   }
   void stiff_solve(double t, double hg, const ErkState& z, ErkState& y) const {
     // y = z + hg L y: only the slip w = y0 - y1 is coupled, a scalar equation.
-    const double s = band_coupling(t), a0 = 1.0 / u->model->inertia[0], a1 = 1.0 / u->model->inertia[1];
+    const double s = band_coupling(t), a0 = u->model->inv_inertia[0], a1 = u->model->inv_inertia[1];
     const double w = (z[0] - z[1]) / (1.0 + hg * s * (a0 + a1));
     y = z;
     y[0] -= hg * s * w * a0;

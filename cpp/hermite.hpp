@@ -49,12 +49,9 @@ struct HermiteCurve {
   std::size_t interval(double u) const {
     const std::size_t last = x.size() - 2;
     if (inv_spacing > 0.0) {
-      const std::size_t i = static_cast<std::size_t>((u - x[0]) * inv_spacing);
-      // rounding at a knot: step back or forward to the interval that really holds u
-      if (i > last) return last;
-      if (u < x[i] && i > 0) return i - 1;
-      if (u >= x[i + 1] && i < last) return i + 1;
-      return i;
+      // Rounding may pick the neighbour of the interval that holds u when u is within an ulp
+      // of a knot; the curve is C1 there, so either cubic gives the same value and slope.
+      return std::min(last, static_cast<std::size_t>((u - x[0]) * inv_spacing));
     }
     std::size_t lo = 0, hi = x.size() - 1;
     while (hi - lo > 1) {
@@ -78,7 +75,7 @@ struct HermiteCurve {
       }
       return;
     }
-    const std::size_t i = interval(u);
+    const std::size_t i = power.size() == 1 ? 0 : interval(u);  // one interval: a line, often
     const std::array<double, 4>& c = power[i];
     const double s = u - x[i];
     value = c[0] + s * (c[1] + s * (c[2] + s * c[3]));

@@ -114,7 +114,11 @@ struct ModelData {
 
   // Derived at set-up (finalize()).
   double contact_time = 0.0;  // first t with travel(t) = plate_travel - cushion_travel [s]
-  double inv_release_time = 0.0, inv_cushion_travel = 0.0;  // reciprocals for the RHS
+  // Reciprocals for the RHS: a division costs several multiplications.
+  double inv_release_time = 0.0, inv_cushion_travel = 0.0;
+  std::array<double, kBodies> inv_inertia{};  // 1 / J [1/(kg m^2)]
+  double inv_band_speed = 0.0;                 // 1 / omega0 [s/rad]
+  double lock_share = 0.0;                     // J0 / (J0 + J1), see stuck_share()
 
   void finalize();
 };
@@ -138,6 +142,9 @@ inline void clamp_load(const ModelData& m, double t, double& fn, double& dfn_dt)
 inline void ModelData::finalize() {
   inv_release_time = 1.0 / release_time;
   inv_cushion_travel = 1.0 / cushion_travel;
+  for (int b = 0; b < kBodies; ++b) inv_inertia[b] = 1.0 / inertia[b];
+  inv_band_speed = 1.0 / band_speed;
+  lock_share = inertia[0] / (inertia[0] + inertia[1]);
   // Contact: first time at which the plate travel reaches the cushion; bisection on the
   // monotone release profile.
   const double target = (plate_travel - cushion_travel) / plate_travel;
@@ -172,7 +179,7 @@ inline FrictionState friction_torque(const ModelData& m, const Mode& mode, doubl
     f.mu = mu;
     f.capacity = gain * mu;
     const double edge = mode.capped ? m.torque_cap : f.capacity;
-    const double s = edge / m.band_speed;  // Eq. 7
+    const double s = edge * m.inv_band_speed;  // Eq. 7
     f.torque = s * w;
     f.dtorque = s;
     return f;
@@ -203,7 +210,7 @@ inline double static_capacity(const ModelData& m, double fn) {
 // With the disc stuck, flywheel and disc share one acceleration -T12 / (J0 + J1); the
 // friction torque that enforces it is this share of the damper torque.
 inline double stuck_share(const ModelData& m) {
-  return m.inertia[0] / (m.inertia[0] + m.inertia[1]);
+  return m.lock_share;
 }
 
 // Spring-damper torques T12..T56 and their stiffnesses [N m, N m/rad].
@@ -259,10 +266,11 @@ inline void rhs(const ModelData& m, const Mode& mode, double t, const double* y,
   clamp_load(m, t, fn, dfn);
   const Torques T = shaft_torques(m, mode, y);
   const FrictionState f = friction_at(m, mode, y, fn, T);
-  dy[0] = -f.torque / m.inertia[0];
-  dy[1] = (f.torque - T.torque[0]) / m.inertia[1];
-  for (int b = 2; b < kBodies - 1; ++b) dy[b] = (T.torque[b - 2] - T.torque[b - 1]) / m.inertia[b];
-  dy[6] = T.torque[4] / m.inertia[6];
+  const auto& inv_j = m.inv_inertia;
+  dy[0] = -f.torque * inv_j[0];
+  dy[1] = (f.torque - T.torque[0]) * inv_j[1];
+  for (int b = 2; b < kBodies - 1; ++b) dy[b] = (T.torque[b - 2] - T.torque[b - 1]) * inv_j[b];
+  dy[6] = T.torque[4] * inv_j[6];
   dy[7] = y[0];
   dy[8] = y[1];
   for (int j = 0; j < kTwists; ++j) dy[9 + j] = y[j + 1] - y[j + 2];
