@@ -41,6 +41,17 @@ target_link_libraries(clutchjudder_core PUBLIC
 target_compile_options(clutchjudder_core PRIVATE
   $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 
+# A source install runs where it is built, so the core is compiled for this CPU by default:
+# AVX2 and FMA take one paper engagement from 1.34 to 0.94 ms here (benchmarks/run.py). For a
+# wheel to run on other machines: pip install . -C cmake.define.CLUTCHJUDDER_NATIVE_ARCH=OFF
+option(CLUTCHJUDDER_NATIVE_ARCH "compile the native core for the build machine's CPU" ON)
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag("-march=native" CLUTCHJUDDER_HAS_MARCH_NATIVE)
+if(CLUTCHJUDDER_NATIVE_ARCH AND CLUTCHJUDDER_HAS_MARCH_NATIVE)
+  target_compile_options(clutchjudder_core PUBLIC -march=native)
+  message(STATUS "clutchjudder: native core compiled with -march=native")
+endif()
+
 # The Python binding: the only translation unit that includes pybind11.
 pybind11_add_module(_core MODULE cpp/bindings.cpp)
 target_link_libraries(_core PRIVATE clutchjudder_core)

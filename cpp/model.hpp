@@ -77,6 +77,22 @@ struct DamperCurve {
   std::array<double, kMaxDamperBreaks> torque{};              // [N m] at each angle
   std::array<double, kMaxDamperBreaks + 1> stiffness{};       // [N m/rad] per stage
 
+  // Each stage's line is anchored at its end nearer zero twist, and the stage holding zero
+  // at the origin, so the unloaded damper carries exactly no torque whatever the rounding
+  // (with fused multiply-adds, torque(break) + k (0 - break) is not 0, and the run before
+  // cushion contact is then not quiescent). Set by prepare().
+  std::array<double, kMaxDamperBreaks + 1> anchor_angle{}, anchor_torque{};
+
+  void prepare() {
+    for (int s = 0; s <= n_breaks; ++s) {
+      const bool above = s > 0 && angle[s - 1] >= 0.0;        // stage within twist >= 0
+      const bool below = s < n_breaks && angle[s] <= 0.0;     // stage within twist <= 0
+      const int k = above ? s - 1 : s;
+      anchor_angle[s] = (above || below) ? angle[k] : 0.0;
+      anchor_torque[s] = (above || below) ? torque[k] : 0.0;
+    }
+  }
+
   int stage_of(double twist) const {
     int s = 0;
     while (s < n_breaks && twist > angle[s]) ++s;
@@ -84,8 +100,7 @@ struct DamperCurve {
   }
   // Torque in a given stage, extended linearly beyond it.
   double torque_in(int stage, double twist) const {
-    const int anchor = stage > 0 ? stage - 1 : 0;
-    return torque[anchor] + stiffness[stage] * (twist - angle[anchor]);
+    return anchor_torque[stage] + stiffness[stage] * (twist - anchor_angle[stage]);
   }
 };
 
@@ -143,6 +158,7 @@ inline void ModelData::finalize() {
   inv_release_time = 1.0 / release_time;
   inv_cushion_travel = 1.0 / cushion_travel;
   for (int b = 0; b < kBodies; ++b) inv_inertia[b] = 1.0 / inertia[b];
+  damper.prepare();
   inv_band_speed = 1.0 / band_speed;
   lock_share = inertia[0] / (inertia[0] + inertia[1]);
   // Contact: first time at which the plate travel reaches the cushion; bisection on the

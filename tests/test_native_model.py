@@ -72,6 +72,24 @@ def test_clamp_load_matches_scipy_pchip_everywhere(knots):
     assert np.allclose(native[:, 1], 6000 * ref.derivative()(u) * 0.9 / 0.7, rtol=1e-9, atol=1e-6)
 
 
+@pytest.mark.parametrize("rng_seed", range(20))
+def test_unloaded_damper_carries_exactly_no_torque(rng_seed):
+    # whatever the stages and however the compiler rounds (fused multiply-adds), zero twist
+    # gives exactly zero torque, so a run starting unloaded is quiescent before contact (with
+    # a 1e-16 N m residue the core integrated the 4.2 s of free rotation: 5,203 steps, not 1,504)
+    rng = np.random.default_rng(rng_seed)
+    kw = {f"damper.stiffness_{side}_{n}": float(rng.uniform(0.5, 30)) / DEG
+          for side in ("drive", "coast") for n in (1, 2)}
+    kw["damper.break_angle_drive"] = float(rng.uniform(0.3, 8)) * DEG
+    kw["damper.break_angle_coast"] = -float(rng.uniform(0.3, 8)) * DEG
+    if rng_seed % 2:
+        kw["damper.stiffness_coast_1"] = kw["damper.stiffness_drive_1"]  # no kink at zero
+    p = PAPER.replace(**kw)
+    assert p.to_native().damper_torque(0.0) == 0.0
+    r = cj.simulate(p, t_end=4.0)
+    assert r.stats.steps == 0  # the exact pre-contact solution
+
+
 def test_damper_torque_by_hand_and_continuous_at_breaks():
     d = PAPER.damper
     cases = {1 * DEG: 2.0, 3 * DEG: 6.0, 5 * DEG: 6.0 + 40.0, -1 * DEG: -2.0, -2 * DEG: -4.0,
