@@ -373,9 +373,9 @@ inline void roots(const ModelData& m, const Mode& mode, double t, const double* 
 // -s (1/J0 + 1/J1) that holds an explicit step below ~6 / |lambda|. The IMEX method takes the
 // coupling implicitly and steps as the fastest undamped mode allows, whatever |lambda|.
 // Measured crossover (python3 benchmarks/bench_simulate.py, "band width" table, lining B):
-// explicit Verner 8(7) is the faster while |lambda| / omega_fast <= ~10 (band 0.2 rad/s: 5.8,
-// 1.9 against 3.0 ms; the paper's 0.1 rad/s: 11.6, 2.4 against 2.4 ms; 0.01 rad/s: 116,
-// 12.4 against 2.5 ms).
+// explicit Verner 8(7) is the faster while |lambda| / omega_fast <= ~10 (band 0.2 rad/s:
+// ratio 5.8, 1.22 against 1.35 ms; the paper's 0.1 rad/s: 11.6, 1.48 against 1.28 ms;
+// 0.01 rad/s: 116, 5.68 against 1.37 ms).
 constexpr double kExplicitBandLimit = 10.0;
 
 // Largest band coupling eigenvalue over the engagement [1/s]: the edge torque is at most
