@@ -91,8 +91,8 @@ int roots_cb(sunrealtype t, N_Vector y, sunrealtype* g, void* data) {
   return 0;
 }
 
-void observe(const ModelData& m, const Mode& mode, double t, const double* y, const double* q,
-             double* row) {
+// Time, speeds, absolute angles and twists of one output row.
+void observe_state(double t, const double* y, double* row) {
   row[ColTime] = t;
   for (int b = 0; b < kBodies; ++b) row[ColSpeed0 + b] = y[b];
   row[ColAngle0] = y[7];
@@ -101,6 +101,11 @@ void observe(const ModelData& m, const Mode& mode, double t, const double* y, co
     row[ColAngle0 + 2 + j] = row[ColAngle0 + 1 + j] - y[9 + j];
     row[ColTwist0 + j] = y[9 + j];
   }
+}
+
+void observe(const ModelData& m, const Mode& mode, double t, const double* y, const double* q,
+             double* row) {
+  observe_state(t, y, row);
   double fn, dfn;
   clamp_load(m, t, fn, dfn);
   const Torques T = shaft_torques(m, mode, y);
@@ -445,10 +450,17 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
     const double t_end = std::min(model.contact_time, t_final);
     const Mode mode = mode_at(model, t, y.data());
     const double th0 = y[7], th1 = y[8], t0 = t;
+    const int first = row;
     while (row < n_out && t_out[row] <= t_end) {
       y[7] = th0 + y[0] * (t_out[row] - t0);
       y[8] = th1 + y[1] * (t_out[row] - t0);
-      observe(model, mode, t_out[row], y.data(), q, out + static_cast<long>(row) * kColumns);
+      double* r = out + static_cast<long>(row) * kColumns;
+      if (row == first) {
+        observe(model, mode, t_out[row], y.data(), q, r);
+      } else {  // loads and torques are those of the first row: only the angles move
+        std::copy_n(out + static_cast<long>(first) * kColumns, kColumns, r);
+        observe_state(t_out[row], y.data(), r);
+      }
       ++row;
     }
     y[7] = th0 + y[0] * (t_end - t0);
