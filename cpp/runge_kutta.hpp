@@ -100,7 +100,7 @@ class RungeKutta {
       ++counters_.root_evals;
     }
     h_ = initial_step();
-    if (!second_derivative(t_, y_, f_, h_, d2_)) return RkRepeatedRhsError;
+    if (!second_derivative(t_, y_, f_, h_, d2_)) return RkRepeatedRhsError;  // forward: a phase start
     return 0;
   }
 
@@ -252,7 +252,7 @@ class RungeKutta {
       if (finite) {
         const double t_new = to_stop ? t_stop : t_ + h;
         finite = y_new_.allFinite() && eval(t_new, y_new_, f_new_) &&
-                 second_derivative(t_new, y_new_, f_new_, h, d2_new_);
+                 second_derivative(t_new, y_new_, f_new_, -h, d2_new_);  // back into the step
         if (finite) {
           const double err = norm(err_);
           if (err <= 1.0) {
@@ -292,8 +292,10 @@ class RungeKutta {
     }
   }
 
-  // y'' = df/dt along the solution, by a forward difference over 1e-5 of the step: its error
-  // (~1e-5 h |y^(3)| + eps |f| / delta) is far below what the interpolant needs.
+  // y'' = df/dt along the solution, by a one-sided difference over 1e-5 of the step h (h < 0:
+  // backwards): its error (~1e-5 |h y^(3)| + eps |f| / delta) is far below what the
+  // interpolant needs. At a step's end it looks back into the step, never across the switch
+  // or stop (end of release, cushion contact) the step may end on.
   bool second_derivative(double t, const Vec& y, const Vec& f, double h, Vec& d2) {
     const double delta = 1e-5 * h;
     probe_ = y + delta * f;
