@@ -1,5 +1,6 @@
 """Parameter groups: paper values, validation messages, overrides and round trips."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -159,3 +160,15 @@ def test_solver_order_option():
     r = cj.simulate(cj.paper_parameters("C").replace(**{"solver.max_order": 3}),
                     output_rate_hz=100)
     assert r.metrics["locked_up"]
+
+
+def test_solver_only_replace_equals_the_validated_path():
+    # replace() skips the cross-group checks when only solver options change (they do not
+    # involve them); the result must be what the full path gives, and still be validated
+    p = cj.paper_parameters("B").replace(**{"clutch.max_clamp_load": 5000.0})
+    fast = p.replace(**{"solver.rtol": 1e-5, "solver.method": "imex"})
+    full = dataclasses.replace(p, solver=dataclasses.replace(p.solver, rtol=1e-5, method="imex"))
+    assert fast == full and fast.to_dict() == full.to_dict()
+    assert p.solver.rtol == 1e-6  # the original is untouched
+    with pytest.raises(ParameterError, match="solver.method"):
+        p.replace(**{"solver.method": "rk4"})

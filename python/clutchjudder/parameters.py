@@ -8,6 +8,7 @@ naming the field, the value and what is allowed.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -448,6 +449,12 @@ class ClutchParameters:
                     isinstance(value, str) else value
                 continue
             groups[head] = _replace_path(groups.get(head, getattr(self, head)), parts[1:], value, key)
+        if set(groups) == {"solver"} and isinstance(groups["solver"], SolverOptions):
+            # The cross-group checks do not involve the solver group, which validated itself:
+            # skip them (they cost more than a short engagement; simulate(p, rtol=...) does this).
+            new = copy.copy(self)
+            object.__setattr__(new, "solver", groups["solver"])
+            return new
         return dataclasses.replace(self, **groups)
 
     def get(self, dotted: str) -> Any:
