@@ -1,8 +1,8 @@
-// An embedded explicit (or IMEX additive) Runge-Kutta integrator on fixed-size Eigen vectors, with step-size
-// control, quintic Hermite dense output and root location: what ARKODE's ERKStep does for us,
-// without its generic N_Vector operations, which cost more than the model's own right-hand
-// side at 16 states (benchmarks/run.py: 0.35 us of core time per RHS against 59 ns for the
-// RHS alone).
+// An embedded explicit (or IMEX additive) Runge-Kutta integrator on fixed-size Eigen vectors,
+// with step-size control, quintic Hermite dense output and root location: what ARKODE's
+// ERKStep did for us, without its generic N_Vector operations, which cost more than the
+// model's own right-hand side at 16 states (measured with ERKStep: 0.35 us of core time per
+// RHS evaluation, against 59 ns for the RHS alone).
 //
 // The coefficients are not written here: they are read once from ARKODE's Butcher tables
 // (runge_kutta.cpp), so the method is exactly ARKODE's, only the vector arithmetic changes.
@@ -90,6 +90,7 @@ class RungeKutta {
   // Returns 0, or RkRepeatedRhsError if f(t, y) is not finite.
   int restart(double t, const Vec& y) {
     t_ = t;
+    t_prev_ = t;  // no step yet: nothing to interpolate on
     y_ = y;
     counters_ = RkCounters{};
     err_prev_ = 1.0;
