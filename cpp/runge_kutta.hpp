@@ -77,7 +77,6 @@ class RungeKutta {
     tab_ = method.explicit_part;
     imp_ = method.implicit_part;
   }
-  bool imex() const { return imp_ != nullptr; }
 
   void set_tolerances(double rtol, double atol, double max_step) {
     rtol_ = rtol;
@@ -145,7 +144,6 @@ class RungeKutta {
   const Vec& read() const { return out_; }
   const std::array<int, MaxRoots>& root_info() const { return root_dir_; }
   const RkCounters& counters() const { return counters_; }
-  double time() const { return t_; }
 
  private:
   bool eval(double t, const Vec& y, Vec& dy) {
@@ -265,7 +263,6 @@ class RungeKutta {
             y_ = y_new_;
             f_ = f_new_;
             d2_ = d2_new_;
-            h_last_ = h;
             ++counters_.steps;
             counters_.last_step = h;
             // PI control (Gustafsson), no growth right after a rejection.
@@ -386,7 +383,7 @@ class RungeKutta {
   double rtol_ = 1e-6, atol_ = 1e-8, max_step_ = std::numeric_limits<double>::infinity();
   int n_roots_ = 0;
 
-  double t_ = 0.0, t_prev_ = 0.0, h_ = 0.0, h_last_ = 0.0, err_prev_ = 1.0;
+  double t_ = 0.0, t_prev_ = 0.0, h_ = 0.0, err_prev_ = 1.0;
   Vec y_ = Vec::Zero(), f_ = Vec::Zero(), y_prev_ = Vec::Zero(), f_prev_ = Vec::Zero();
   Vec d2_ = Vec::Zero(), d2_prev_ = Vec::Zero();  // y'' at both ends of the last step
   Vec y_new_, f_new_, d2_new_, err_, stage_, solved_, out_ = Vec::Zero(), probe_, y_root_;
