@@ -163,8 +163,7 @@ def test_solver_order_option():
 
 
 def test_solver_only_replace_equals_the_validated_path():
-    # replace() skips the cross-group checks when only solver options change (they do not
-    # involve them); the result must be what the full path gives, and still be validated
+    # replace() of solver options alone must give what replacing the group does, validated
     p = cj.paper_parameters("B").replace(**{"clutch.max_clamp_load": 5000.0})
     fast = p.replace(**{"solver.rtol": 1e-5, "solver.method": "imex"})
     full = dataclasses.replace(p, solver=dataclasses.replace(p.solver, rtol=1e-5, method="imex"))

@@ -8,8 +8,8 @@ naming the field, the value and what is allowed.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -419,17 +419,12 @@ class ClutchParameters:
         # mu must be >= 0 wherever the slip can go: from 0 to the initial slip speed.
         slip = abs(self.initial.flywheel_speed - self.initial.driven_speed)
         v_max = self.clutch.mean_radius * max(slip, self.clutch.karnopp_band) * 1.05
-        v = np.linspace(0.0, v_max, 2001)
-        if self.lining.is_table:
-            v = np.union1d(v, [x for x in self.lining.table_speed if x <= v_max])
-        mu = self.lining.mu(v)
-        bad = np.flatnonzero(~(mu >= 0))
-        if bad.size:
-            i = bad[0]
+        bad = _first_negative_mu(self.lining, v_max)
+        if bad is not None:
             raise ParameterError(
                 "lining", self.lining.name,
                 f"mu(v) must be >= 0 over the slip range 0..{v_max:.3g} m/s; "
-                f"mu({v[i]:.4g} m/s) = {mu[i]:.4g}")
+                f"mu({bad[0]:.4g} m/s) = {bad[1]:.4g}")
 
     # ---- overrides and serialisation -------------------------------------------------
     def replace(self, **changes: Any) -> ClutchParameters:
@@ -449,12 +444,6 @@ class ClutchParameters:
                     isinstance(value, str) else value
                 continue
             groups[head] = _replace_path(groups.get(head, getattr(self, head)), parts[1:], value, key)
-        if set(groups) == {"solver"} and isinstance(groups["solver"], SolverOptions):
-            # The cross-group checks do not involve the solver group, which validated itself:
-            # skip them (they cost more than a short engagement; simulate(p, rtol=...) does this).
-            new = copy.copy(self)
-            object.__setattr__(new, "solver", groups["solver"])
-            return new
         return dataclasses.replace(self, **groups)
 
     def get(self, dotted: str) -> Any:
@@ -534,6 +523,18 @@ class ClutchParameters:
         w = np.full(7, self.initial.driven_speed)
         w[0] = self.initial.flywheel_speed
         return np.concatenate([w, np.zeros(7)])
+
+
+@functools.lru_cache(maxsize=1024)
+def _first_negative_mu(lining: FrictionMaterial, v_max: float) -> tuple[float, float] | None:
+    """(v, mu) where mu(v) < 0 first on 0..v_max [m/s], or None. Cached: every copy of a
+    parameter set (each replace(), each override of simulate) checks the same lining again."""
+    v = np.linspace(0.0, v_max, 2001)
+    if lining.is_table:
+        v = np.union1d(v, [x for x in lining.table_speed if x <= v_max])
+    mu = lining.mu(v)
+    bad = np.flatnonzero(~(mu >= 0))
+    return (float(v[bad[0]]), float(mu[bad[0]])) if bad.size else None
 
 
 def _replace_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
