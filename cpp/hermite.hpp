@@ -34,20 +34,19 @@ struct HermiteCurve {
                   (slope[i] + slope[i + 1] - 2 * d) / (h * h)};
     }
     inv_spacing = 0.0;
-    if (n > 2) {
+    if (n >= 2) {
       const double dx = (x[n - 1] - x[0]) / static_cast<double>(n - 1);
       bool uniform = true;
       for (std::size_t i = 0; i < n; ++i)
         uniform = uniform && std::fabs(x[i] - (x[0] + dx * static_cast<double>(i))) <= 1e-12 * dx;
       if (uniform) inv_spacing = 1.0 / dx;
-    } else if (n == 2) {
-      inv_spacing = 1.0 / (x[1] - x[0]);
     }
   }
 
   // Index i of the interval [x_i, x_{i+1}] that holds u (u inside the range).
   std::size_t interval(double u) const {
     const std::size_t last = x.size() - 2;
+    if (last == 0) return 0;  // one interval (a linear release profile): no arithmetic at all
     if (inv_spacing > 0.0) {
       // Rounding may pick the neighbour of the interval that holds u when u is within an ulp
       // of a knot; the curve is C1 there, so either cubic gives the same value and slope.
@@ -75,7 +74,7 @@ struct HermiteCurve {
       }
       return;
     }
-    const std::size_t i = power.size() == 1 ? 0 : interval(u);  // one interval: a line, often
+    const std::size_t i = interval(u);
     const std::array<double, 4>& c = power[i];
     const double s = u - x[i];
     value = c[0] + s * (c[1] + s * (c[2] + s * c[3]));
