@@ -625,6 +625,11 @@ def fmt(x, spec=".1e", none="-"):
     return format(x, spec)
 
 
+
+def counters_text(run: dict) -> str:
+    """Steps and right-hand side / Jacobian evaluation counts of one run, for the tables."""
+    return ", ".join(f"{k} {v}" for k, v in run["counters"].items() if k in ("steps", "nfev", "njev"))
+
 def markdown(report: dict) -> str:
     L = []
     m = report["machine"]
@@ -668,8 +673,7 @@ def markdown(report: dict) -> str:
             L.append(f"| {meth['label']} | - | - | - | - | - | - | - | {why} |")
             continue
         ratio = r["time_best_s"] / nat["time_best_s"] if nat else math.nan
-        cnt = ", ".join(f"{k} {v}" for k, v in r["counters"].items()
-                        if k in ("steps", "nfev", "njev"))
+        cnt = counters_text(r)
         L.append(f"| {meth['label']} | {r['time_best_s'] * 1e3:.2f} | "
                  f"{r['time_median_s'] * 1e3:.2f} | {ratio:.2f} | {fmt(r['err_lockup_s'])} | "
                  f"{fmt(r['err_speed'])} | {fmt(r['err_twist'])} | {cnt} | {meth['note']} |")
@@ -714,8 +718,7 @@ def markdown(report: dict) -> str:
         if r.get("skipped"):
             L.append(f"| {r['label']} | {r['rtol']:.0e} | - | - | - | - | {r['reason']} |")
             continue
-        cnt = ", ".join(f"{k} {v}" for k, v in r["counters"].items()
-                        if k in ("steps", "nfev", "njev"))
+        cnt = counters_text(r)
         L.append(f"| {r['label']} | {r['rtol']:.0e} | {r['time_best_s'] * 1e3:.2f} | "
                  f"{fmt(r['err_lockup_s'])} | {fmt(r['err_speed'])} | {fmt(r['err_twist'])} | "
                  f"{cnt}{'' if r['ok'] else ' NOT OK'} |")

@@ -174,7 +174,7 @@ class Stepper {
   virtual std::string failure_message(int) const { return ""; }
 };
 
-// CVODES BDF with the analytic Jacobian: for the stiff Karnopp band.
+// CVODES BDF with the analytic Jacobian (solver.method = "bdf").
 class BdfStepper final : public Stepper {
  public:
   BdfStepper(SUNContext c, UserData* ud) {
