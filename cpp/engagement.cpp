@@ -1,5 +1,6 @@
 #include "engagement.hpp"
 
+#include "linear_phase.hpp"
 #include "runge_kutta.hpp"
 
 #include <arkode/arkode.h>
@@ -374,6 +375,87 @@ class ErkStepper final : public Stepper {
   int n_roots_ = 0;
 };
 
+// The model as the exact linear phase sees it (linear_time_invariant(): y' = A y + b).
+struct LinearSystem {
+  const UserData* u;
+  void linear_part(double t, Jacobian& A, State& b) const {
+    const State zero = State::Zero();
+    rhs(*u->model, u->mode, t, zero.data(), b.data());  // b = f(t, 0)
+    jacobian(*u->model, u->mode, t, zero.data(), A);
+  }
+  void roots(double t, const double* y, double* g) const { roots_at_load(*u->model, u->mode, load(t), y, g); }
+  void power(double t, const double* y, double* p) const {
+    const ModelData& m = *u->model;
+    dissipated_power(m, y, friction_at(m, u->mode, y, load(t), shaft_torques(m, u->mode, y)).torque, p);
+  }
+  // Angular momentum, sum J w: no external torque acts on the driveline (MODEL.md 5-6).
+  void invariant(State& c) const {
+    c.setZero();
+    for (int b = 0; b < kBodies; ++b) c[b] = u->model->inertia[b];
+  }
+  // F_n at t: the switching functions and the power are asked for at the same times.
+  double load(double t) const {
+    if (t != load_t_) {
+      double dfn;
+      clamp_load(*u->model, t, load_, dfn);
+      load_t_ = t;
+    }
+    return load_;
+  }
+  void forget_load() { load_t_ = std::numeric_limits<double>::quiet_NaN(); }
+  mutable double load_t_ = std::numeric_limits<double>::quiet_NaN(), load_ = 0.0;
+};
+
+// Phases that are linear with constant coefficients, solved exactly (linear_phase.hpp).
+class ExactStepper final : public Stepper {
+ public:
+  explicit ExactStepper(UserData* ud) : sys_{ud}, phase_(sys_) {}
+  int configure(const RunOptions& opt, int n_roots) override {
+    phase_.set_max_step(fastest_spring_frequency(*sys_.u->model), opt.max_step);
+    phase_.set_root_count(n_roots);
+    n_roots_ = n_roots;
+    return 0;
+  }
+  int restart(double t, const double* y, const double* q) override {
+    sys_.forget_load();  // the model may be new
+    return phase_.restart(t, y, q);
+  }
+  int advance(double tout, double tstop, long budget, double& t_ret) override {
+    const int flag = phase_.advance(tout, tstop, std::max(1L, budget), t_ret);
+    switch (flag) {
+      case RkSuccess: return CV_SUCCESS;
+      case RkStopReached: return CV_TSTOP_RETURN;
+      case RkRootFound: return CV_ROOT_RETURN;
+      default: return flag;  // ARKODE's numbering
+    }
+  }
+  void read(double* y, double* q) override { phase_.read(y, q); }
+  void root_info(int* info) override { std::copy_n(phase_.root_info().begin(), n_roots_, info); }
+  void collect(SolverStats& s) override {
+    const RkCounters& c = phase_.counters();
+    s.steps += c.steps;
+    s.exact_steps += c.steps;
+    s.root_evals += c.root_evals;
+    s.jac_evals += 1;  // the linear part, once per phase
+    s.exponentials += phase_.exponentials();
+    if (c.last_step > 0) s.last_step = c.last_step;
+  }
+  std::string flag_name(int flag) const override { return take_name(ARKodeGetReturnFlagName(flag)); }
+  std::string failure_message(int flag) const override {
+    switch (flag) {
+      case RkTooMuchWork: return "exact linear phase: the step budget (solver.max_steps) ran out";
+      case RkErrorFailure: return "exact linear phase: the matrix exponential is not finite";
+      case RkRepeatedRhsError: return "exact linear phase: the linear part is not finite";
+      default: return "";
+    }
+  }
+
+ private:
+  LinearSystem sys_;
+  LinearPhase<kStates, 2, LinearSystem, kFixedRoots + kMaxDamperBreaks> phase_;
+  int n_roots_ = 0;
+};
+
 }  // namespace
 
 struct Engagement::Impl {
@@ -382,6 +464,7 @@ struct Engagement::Impl {
   UserData ud;
   std::unique_ptr<BdfStepper> bdf;
   std::unique_ptr<ErkStepper> erk;
+  std::unique_ptr<ExactStepper> exact;
   std::array<int, kFixedRoots + kMaxDamperBreaks> root_info{};
 
   Impl() {
@@ -397,12 +480,14 @@ struct Engagement::Impl {
     if (SUNContext_GetLogger(c, &logger) == 0 && logger) SUNLogger_SetWarningFile(logger, nullptr);
     bdf = std::make_unique<BdfStepper>(c, &ud);
     erk = std::make_unique<ErkStepper>(&ud);
+    exact = std::make_unique<ExactStepper>(&ud);
   }
 
-  // BDF, or Runge-Kutta: IMEX in a stiff Karnopp band (band_is_stiff) unless the run asks
-  // for explicit Verner everywhere.
-  Stepper* stepper_for(const Mode& mode, int method, bool stiff_band) {
+  // BDF, or (auto) the exact solution of a linear phase, or Runge-Kutta: IMEX in a stiff
+  // Karnopp band (band_is_stiff) unless the run asks for explicit Verner everywhere.
+  Stepper* stepper_for(const ModelData& model, const Mode& mode, double t, int method, bool stiff_band) {
     if (method == MethodBdf) return bdf.get();
+    if (method == MethodAuto && linear_time_invariant(model, mode, t)) return exact.get();
     erk->use_imex(mode.friction == Band &&
                   (method == MethodImex || (method == MethodAuto && stiff_band)));
     return erk.get();
@@ -476,11 +561,12 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   // Phase 2: integrate from t, restarting at every switch (with the stepper for the mode).
   I.ud.mode = mode_at(model, t, y.data());
   const int n_roots = root_count(model);
-  for (Stepper* s : {static_cast<Stepper*>(I.bdf.get()), static_cast<Stepper*>(I.erk.get())}) {
+  for (Stepper* s : {static_cast<Stepper*>(I.bdf.get()), static_cast<Stepper*>(I.erk.get()),
+                     static_cast<Stepper*>(I.exact.get())}) {
     const int flag = s->configure(opt, n_roots);
     if (flag != 0) { active = s; return fail(flag, t); }
   }
-  active = I.stepper_for(I.ud.mode, opt.method, stiff_band);
+  active = I.stepper_for(model, I.ud.mode, t, opt.method, stiff_band);
   int flag = active->restart(t, y.data(), q);
   if (flag != 0) return fail(flag, t);
 
@@ -559,7 +645,7 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
     if (switched || flag == CV_ROOT_RETURN) {
       active->collect(stats);
       ++stats.restarts;
-      active = I.stepper_for(I.ud.mode, opt.method, stiff_band);
+      active = I.stepper_for(model, I.ud.mode, t, opt.method, stiff_band);
       flag = active->restart(t, y.data(), q);
       if (flag != 0) return fail(flag, t);
     }

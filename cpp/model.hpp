@@ -345,10 +345,9 @@ constexpr int kFixedRoots = 3;
 
 inline int root_count(const ModelData& m) { return kFixedRoots + m.damper.n_breaks; }
 
-inline void roots(const ModelData& m, const Mode& mode, double t, const double* y, double* g) {
+// The same at a known clamp load fn = F_n(t).
+inline void roots_at_load(const ModelData& m, const Mode& mode, double fn, const double* y, double* g) {
   const double w = y[0] - y[1];
-  double fn, dfn;
-  clamp_load(m, t, fn, dfn);
   const double v = m.mean_radius * (m.exact_stick_slip ? std::fabs(w)
                                                        : std::fmax(std::fabs(w), m.band_speed));
   double mu, dmu;
@@ -366,6 +365,12 @@ inline void roots(const ModelData& m, const Mode& mode, double t, const double* 
   // Before contact there is no load: keep g2 strictly negative so no cap event fires.
   g[2] = fn > 0.0 ? m.friction_faces * m.mean_radius * mu * fn - m.torque_cap : -m.torque_cap;
   for (int k = 0; k < m.damper.n_breaks; ++k) g[kFixedRoots + k] = y[9] - m.damper.angle[k];
+}
+
+inline void roots(const ModelData& m, const Mode& mode, double t, const double* y, double* g) {
+  double fn, dfn;
+  clamp_load(m, t, fn, dfn);
+  roots_at_load(m, mode, fn, y, g);
 }
 
 // Is the Karnopp band too stiff for an explicit method? In the band the friction is a
@@ -405,6 +410,19 @@ inline double fastest_spring_frequency(const ModelData& m) {
 
 inline bool band_is_stiff(const ModelData& m) {
   return band_eigenvalue(m) > kExplicitBandLimit * fastest_spring_frequency(m);
+}
+
+// Are the equations of motion linear with constant coefficients in this mode from t to the
+// next switch or stop (y' = A y + b, solved exactly by linear_phase.hpp)? The springs are
+// piecewise linear with a switch at every break; the friction torque is then
+//   stuck: the share J0 / (J0 + J1) of the damper torque;
+//   capped: M_e while slipping, (M_e / w0) w in the band (Eq. 7);
+//   before cushion contact (a stop): zero, as F_n = 0;
+//   in the band after the release (a stop), with F_n constant: s w, s = faces R mu(R w0) F_n / w0.
+// Only slip under an uncapped load is left nonlinear (mu(R |w|) F_n(t), Eqs. 6-8).
+inline bool linear_time_invariant(const ModelData& m, const Mode& mode, double t) {
+  if (mode.friction == Stuck || mode.capped || t < m.contact_time) return true;
+  return mode.friction == Band && t >= m.release_time && m.release.outside == Extrapolation::Clamp;
 }
 
 // Exact model at zero slip: stuck if the holding torque is within the static capacity,

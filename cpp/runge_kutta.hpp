@@ -16,6 +16,8 @@
 #include <cmath>
 #include <limits>
 
+#include "root_location.hpp"
+
 namespace clutchjudder {
 
 constexpr int kMaxStages = 16;
@@ -337,25 +339,9 @@ class RungeKutta {
                          (std::fabs(t_) + std::fabs(t_ - t_prev_));
     double t_first = std::numeric_limits<double>::infinity();
     for (int i = 0; i < n_roots_; ++i) {
-      const double ga = g_[i], gb = g_new[i];
-      if (ga == 0.0 || !((ga < 0.0) != (gb < 0.0) || gb == 0.0)) continue;
-      // Bracket [lo, hi] with g(lo) on ga's side and g(hi) across (or zero).
-      double lo = t_prev_, hi = t_, g_lo = ga, g_hi = gb;
-      int side = 0;
-      for (int it = 0; it < 100 && hi - lo > t_tol && g_hi != 0.0; ++it) {
-        double t_mid = (g_lo * hi - g_hi * lo) / (g_lo - g_hi);
-        t_mid = std::clamp(t_mid, lo + 0.5 * t_tol, hi - 0.5 * t_tol);
-        const double g_mid = root_value(i, t_mid);
-        if ((g_mid < 0.0) == (ga < 0.0) && g_mid != 0.0) {
-          lo = t_mid; g_lo = g_mid;
-          if (side == -1) g_hi *= 0.5;
-          side = -1;
-        } else {
-          hi = t_mid; g_hi = g_mid;
-          if (side == 1) g_lo *= 0.5;
-          side = 1;
-        }
-      }
+      if (!crossed(g_[i], g_new[i])) continue;
+      const double hi = bracket_root(t_prev_, t_, g_[i], g_new[i], t_tol,
+                                     [&](double t) { return root_value(i, t); });
       t_first = std::min(t_first, hi);
     }
     if (t_first == std::numeric_limits<double>::infinity()) {
@@ -366,9 +352,7 @@ class RungeKutta {
     sys_.roots(t_first, y_root_, g_probe_.data());
     ++counters_.root_evals;
     for (int i = 0; i < n_roots_; ++i) {
-      const double ga = g_[i], gb = g_probe_[i];
-      const bool crossed = ga != 0.0 && ((ga < 0.0) != (gb < 0.0) || gb == 0.0);
-      root_dir_[i] = crossed ? (ga < 0.0 ? 1 : -1) : 0;
+      root_dir_[i] = crossed(g_[i], g_probe_[i]) ? (g_[i] < 0.0 ? 1 : -1) : 0;
     }
     t_root_ = t_first;
     pending_root_ = true;

@@ -49,6 +49,8 @@ class SolverStats:
     restarts: int
     last_step: float
     explicit_steps: int = 0  # of the steps, those of the Runge-Kutta methods (explicit or IMEX)
+    exact_steps: int = 0  # of the steps, those of linear phases solved exactly (matrix exponential)
+    exponentials: int = 0  # matrix exponentials computed for those phases
 
 
 class Result:

@@ -1,0 +1,384 @@
+// The exact solution of a phase in which the equations of motion are linear with constant
+// coefficients, y' = A y + b: the driveline in a capped Karnopp band, capped slip, the stuck
+// disc, or before cushion contact (MODEL.md 6; the springs are piecewise linear and every
+// break is a switch, so between switches nothing else is nonlinear).
+//
+// With z = (y, 1) the phase is z' = G z and z(t + h) = exp(G h) z(t). The propagator is
+// computed once per step length (Taylor of degree 15 on G h / 2^s, then s squarings, which
+// also give the propagators of h/2, h/4, ... h/2^s), so a step costs one matrix-vector
+// product, however fast the undamped modes oscillate or however stiff the band is. The
+// Runge-Kutta methods follow the 449 Hz hub-gearbox mode to their tolerance; here it is
+// carried exactly, and the error does not depend on rtol.
+//
+// What still needs a step length: switching functions are checked at every quarter step
+// (h <= 2 / omega_fast, so 12.5 quarter points per period of the fastest mode), and the
+// dissipated energies, quadratic in y, are integrated by Boole's rule on the quarter points
+// (error ~ 8/945 (2 omega h / 4)^6 of the oscillating part of the power, bounded in time; the
+// fast transient of a stiff band just entered is not resolved: 3e-8 of the clutch energy in
+// the paper's engagement).
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "root_location.hpp"
+#include "runge_kutta.hpp"  // RkFlag, RkCounters: the same flags and counters
+
+namespace clutchjudder {
+
+// System: void linear_part(double t, Matrix& A, Offset& b)   y' = A y + b in this phase
+//         void roots(double t, const double* y, double* g)     the switching functions
+//         void power(double t, const double* y, double* p)     the NQ integrands q' = p(t, y)
+//         void invariant(Offset& c)                             c with c^T y conserved (or 0)
+template <int N, int NQ, class System, int MaxRoots>
+class LinearPhase {
+ public:
+  // z = (y, 1), padded to a multiple of 4 for the vector units.
+  static constexpr int M = ((N + 1 + 3) / 4) * 4;
+  using Mat = Eigen::Matrix<double, M, M>;
+  using Vec = Eigen::Matrix<double, M, 1>;
+  using Matrix = Eigen::Matrix<double, N, N>;
+  using Offset = Eigen::Matrix<double, N, 1>;
+  using Quad = Eigen::Matrix<double, NQ, 1>;
+
+  explicit LinearPhase(System& system) : sys_(system) {
+    for (auto& l : ladders_) l.levels.resize(kMaxLevels);
+  }
+
+  // Longest step [s]: the quarter steps at which switches are looked for must resolve the
+  // fastest oscillation omega_fast [rad/s].
+  void set_max_step(double omega_fast, double max_step) {
+    h_max_ = omega_fast > 0.0 ? kStepPhase / omega_fast : std::numeric_limits<double>::infinity();
+    if (max_step > 0.0) h_max_ = std::min(h_max_, max_step);
+  }
+  void set_root_count(int n) { n_roots_ = std::min(n, MaxRoots); }
+
+  // Start a phase at (t, y, q): the linear part is taken at t and held to the next restart.
+  // Returns 0, or RkRepeatedRhsError if it is not finite.
+  int restart(double t, const double* y, const double* q) {
+    counters_ = RkCounters{};
+    exponentials_ = 0;
+    for (auto& l : ladders_) l.h = 0.0;  // propagators of the last phase
+    Matrix A;
+    Offset b;
+    sys_.linear_part(t, A, b);
+    G_.setZero();
+    G_.template topLeftCorner<N, N>() = A;
+    G_.col(N).template head<N>() = b;
+    if (!G_.allFinite()) return RkRepeatedRhsError;
+    balance();
+    Offset c;
+    sys_.invariant(c);
+    invariant_.setZero();
+    invariant_.template head<N>() = c.cwiseProduct(scale_.template head<N>());  // balanced
+    const double cc = invariant_.squaredNorm();
+    restore_ = cc > 0.0 ? Vec(invariant_ / cc) : Vec::Zero();
+    Vec z = Vec::Zero();
+    for (int i = 0; i < N; ++i) z[i] = y[i];
+    z[N] = 1.0;
+    z_ = z.cwiseQuotient(scale_);
+    t_ = t;
+    for (int k = 0; k < NQ; ++k) q_[k] = q[k];
+    physical(z_, y_);
+    if (n_roots_ > 0) {
+      sys_.roots(t_, y_.data(), g_.data());
+      ++counters_.root_evals;
+    }
+    sys_.power(t_, y_.data(), p_.data());
+    return 0;
+  }
+
+  // Step until t_out or t_stop (exactly, as the steps are cut to end there), or a root.
+  int advance(double t_out, double t_stop, long budget, double& t_ret) {
+    if (t_ >= t_stop && t_out >= t_stop) {
+      t_ret = t_;
+      return RkStopReached;
+    }
+    const double t_end = std::min(t_out, t_stop);
+    if (t_end <= t_) {  // nothing to integrate: the caller asked for the present
+      t_ret = t_;
+      return RkSuccess;
+    }
+    const long n = std::max(1L, static_cast<long>(std::ceil((t_end - t_) / h_max_ * (1.0 - 1e-12))));
+    const double h = (t_end - t_) / static_cast<double>(n);
+    const Ladder* lad = ladder_for(h);
+    if (!lad) {
+      t_ret = t_;
+      return RkErrorFailure;
+    }
+    // Quarter points from the step's start (z1 = E/4 z0, z2 = E/2 z0, z3 = E/4 z2, z4 = E z0):
+    // the solution is carried by one product per step, so the rounding of the propagator, the
+    // same at every step, adds up 4x less (angular momentum drifts ~1e-15 per product).
+    const Mat& quarter = lad->levels[2];
+    const Mat& half = lad->levels[1];
+    const Mat& whole = lad->levels[0];
+    std::array<Vec, 5> zq;
+    std::array<Quad, 5> pq;
+    std::array<double, 5> tq;
+    std::array<double, MaxRoots> g_new{};
+    for (long k = 0; k < n; ++k) {
+      if (k >= budget) {
+        t_ret = t_;
+        return RkTooMuchWork;
+      }
+      const double t0 = t_;
+      zq[0] = z_;
+      pq[0] = p_;
+      tq[0] = t0;
+      for (int i = 1; i <= 4; ++i) {
+        // lazyProduct: unrolled for the fixed size, not the GEMV kernel
+        switch (i) {
+          case 1: zq[1].noalias() = quarter.lazyProduct(zq[0]); break;
+          case 2: zq[2].noalias() = half.lazyProduct(zq[0]); break;
+          case 3: zq[3].noalias() = quarter.lazyProduct(zq[2]); break;
+          default: zq[4].noalias() = whole.lazyProduct(zq[0]); break;
+        }
+        tq[i] = i == 4 ? (k == n - 1 ? t_end : t0 + h) : t0 + 0.25 * i * h;
+        physical(zq[i], y_);
+        if (n_roots_ > 0) {
+          sys_.roots(tq[i], y_.data(), g_new.data());
+          ++counters_.root_evals;
+          bool any = false;
+          for (int r = 0; r < n_roots_; ++r) any = any || crossed(g_[r], g_new[r]);
+          if (any) {
+            locate_root(*lad, i, zq, tq, pq, g_new);
+            t_ret = t_;
+            return RkRootFound;
+          }
+          g_ = g_new;
+        }
+        sys_.power(tq[i], y_.data(), pq[i].data());
+      }
+      q_ += (h / 90.0) * (7.0 * (pq[0] + pq[4]) + 32.0 * (pq[1] + pq[3]) + 12.0 * pq[2]);
+      t_ = tq[4];
+      z_ = zq[4];
+      p_ = pq[4];
+      ++counters_.steps;
+      counters_.last_step = h;
+    }
+    t_ret = t_;
+    return t_end >= t_stop ? RkStopReached : RkSuccess;
+  }
+
+  // State and integrals where advance stopped.
+  void read(double* y, double* q) const {
+    Offset v;
+    physical(z_, v);
+    for (int i = 0; i < N; ++i) y[i] = v[i];
+    for (int k = 0; k < NQ; ++k) q[k] = q_[k];
+  }
+  const std::array<int, MaxRoots>& root_info() const { return root_dir_; }
+  const RkCounters& counters() const { return counters_; }
+  long exponentials() const { return exponentials_; }  // propagators computed since restart
+
+ private:
+  static constexpr int kMaxLevels = 40;
+  // Phase of the fastest mode over one step [rad]: switches are looked for every 0.5 rad (12.5
+  // points per period; Verner 8(7) looks every ~2 rad, at its step ends). Paper engagement,
+  // lining B: 719 / 478 / 240 steps for 1 / 2 / 4 rad, the solution unchanged.
+  static constexpr double kStepPhase = 2.0;
+  static constexpr double kTaylorNorm = 0.5;  // ||G h / 2^s||_1 at which the series is taken
+
+  // exp(G h / 2^j) for j = 0 .. s (levels[2]: the quarter step).
+  struct Ladder {
+    double h = 0.0;
+    int s = 0;
+    std::vector<Mat, Eigen::aligned_allocator<Mat>> levels;
+  };
+
+  // Diagonal similarity with powers of two (Osborne, as LAPACK's gebal): speeds [rad/s] and
+  // twists [rad] differ by the modes' frequencies, and an unbalanced norm would take several
+  // needless squarings. Exact in floating point.
+  void balance() {
+    scale_.setOnes();
+    for (int sweep = 0; sweep < 10; ++sweep) {
+      bool changed = false;
+      for (int k = 0; k <= N; ++k) {
+        double c = 0.0, r = 0.0;
+        for (int i = 0; i <= N; ++i) {
+          if (i == k) continue;
+          c += std::fabs(G_(i, k));
+          r += std::fabs(G_(k, i));
+        }
+        if (c == 0.0 || r == 0.0) continue;
+        const double total = c + r;
+        double f = 1.0;
+        while (c < 0.5 * r) { c *= 2.0; r *= 0.5; f *= 2.0; }
+        while (c >= 2.0 * r) { c *= 0.5; r *= 2.0; f *= 0.5; }
+        if (c + r < 0.95 * total) {
+          changed = true;
+          scale_[k] *= f;
+          G_.col(k) *= f;
+          G_.row(k) /= f;
+        }
+      }
+      if (!changed) break;
+    }
+  }
+
+  void physical(const Vec& z, Offset& y) const {
+    y = z.template head<N>().cwiseProduct(scale_.template head<N>());
+  }
+
+  // The cached propagators of step h, or new ones (nullptr if they are not finite).
+  const Ladder* ladder_for(double h) {
+    for (auto& l : ladders_)
+      if (l.h > 0.0 && std::fabs(l.h - h) <= 1e-12 * h) return &l;
+    Ladder& l = ladders_[next_ladder_];
+    next_ladder_ = (next_ladder_ + 1) % ladders_.size();
+    const Mat X = G_ * h;
+    const double norm = X.cwiseAbs().colwise().sum().maxCoeff();
+    int s = 2;  // at least down to the quarter step
+    if (norm > kTaylorNorm) s = std::max(s, static_cast<int>(std::ceil(std::log2(norm / kTaylorNorm))));
+    if (!(norm < std::numeric_limits<double>::infinity()) || s >= kMaxLevels) return nullptr;
+    l.s = s;
+    l.levels[s] = taylor(X * std::ldexp(1.0, -s));
+    conserve(l.levels[s]);
+    for (int j = s - 1; j >= 0; --j) {
+      l.levels[j].noalias() = l.levels[j + 1] * l.levels[j + 1];
+      conserve(l.levels[j]);
+    }
+    ++exponentials_;
+    if (!l.levels[0].allFinite()) return nullptr;
+    l.h = h;
+    return &l;
+  }
+
+  // Keep c^T E = c^T for the invariant c (angular momentum): the rounding of each squaring
+  // doubles the error of the one before, and the same error at every step would make the
+  // invariant drift (1e-12 relative over the paper's band phase, 2^9 squarings of rounding).
+  void conserve(Mat& E) const {
+    if (restore_.isZero()) return;
+    const Eigen::Matrix<double, 1, M> residual = invariant_.transpose() - invariant_.transpose() * E;
+    E.noalias() += restore_ * residual;
+  }
+
+  // exp(Y) for ||Y||_1 <= 0.5 by its Taylor polynomial of degree 15 (truncation below
+  // 0.5^16 / 16! = 7e-19), evaluated as Paterson & Stockmeyer do in six products.
+  static Mat taylor(const Mat& Y) {
+    const Mat I = Mat::Identity();
+    const Mat Y2 = Y * Y, Y3 = Y2 * Y, Y4 = Y2 * Y2;
+    std::array<double, 16> c{};
+    c[0] = 1.0;
+    for (int k = 1; k < 16; ++k) c[k] = c[k - 1] / k;
+    auto block = [&](int k) { return Mat(c[4 * k] * I + c[4 * k + 1] * Y + c[4 * k + 2] * Y2 + c[4 * k + 3] * Y3); };
+    Mat acc = block(3);
+    for (int k = 2; k >= 0; --k) acc = block(k) + Y4 * acc;
+    return acc;
+  }
+
+  // exp(G sigma) z for ||G sigma||_1 <= 0.5 (below the ladder's last level), term by term.
+  Vec taylor_apply(double sigma, const Vec& z) const {
+    Vec sum = z, term = z, next;
+    for (int k = 1; k < 40; ++k) {
+      next.noalias() = (sigma / k) * G_.lazyProduct(term);  // lazy: must not write into term
+      term = next;
+      sum += term;
+      if (term.cwiseAbs().maxCoeff() <= 1e-17 * sum.cwiseAbs().maxCoeff()) break;
+    }
+    return sum;
+  }
+
+  // A switching function changed sign on quarter step i (from tq[i-1] to tq[i]). Bisect with
+  // the ladder's finer propagators, then Illinois on the exact solution, and leave the state
+  // at the first point past the earliest root.
+  void locate_root(const Ladder& lad, int i, const std::array<Vec, 5>& zq,
+                   const std::array<double, 5>& tq, std::array<Quad, 5>& pq,
+                   const std::array<double, MaxRoots>& g_hi_in) {
+    const double h = 4.0 * (tq[1] - tq[0]);
+    double t_lo = tq[i - 1], t_hi = tq[i];
+    Vec z_lo = zq[i - 1], z_hi = zq[i];
+    std::array<double, MaxRoots> g_lo = g_, g_hi = g_hi_in, g_mid{};
+    Offset y;
+    auto any_crossed = [&](const std::array<double, MaxRoots>& a, const std::array<double, MaxRoots>& b) {
+      for (int r = 0; r < n_roots_; ++r)
+        if (crossed(a[r], b[r])) return true;
+      return false;
+    };
+    for (int level = 3; level <= lad.s; ++level) {
+      const Vec z_mid = lad.levels[level].lazyProduct(z_lo);
+      const double t_mid = t_lo + std::ldexp(h, -level);
+      physical(z_mid, y);
+      sys_.roots(t_mid, y.data(), g_mid.data());
+      ++counters_.root_evals;
+      if (any_crossed(g_lo, g_mid)) {
+        t_hi = t_mid; z_hi = z_mid; g_hi = g_mid;
+      } else {
+        t_lo = t_mid; z_lo = z_mid; g_lo = g_mid;
+      }
+    }
+    const double t_tol = 100.0 * std::numeric_limits<double>::epsilon() * (std::fabs(t_hi) + h);
+    std::array<double, MaxRoots> g_probe{};
+    double t_first = t_hi;
+    for (int r = 0; r < n_roots_; ++r) {
+      if (!crossed(g_lo[r], g_hi[r])) continue;
+      const double t_r = bracket_root(t_lo, t_hi, g_lo[r], g_hi[r], t_tol, [&](double t) {
+        physical(taylor_apply(t - t_lo, z_lo), y);
+        sys_.roots(t, y.data(), g_probe.data());
+        ++counters_.root_evals;
+        return g_probe[r];
+      });
+      t_first = std::min(t_first, t_r);
+    }
+    const Vec z_root = t_first == t_hi ? z_hi : taylor_apply(t_first - t_lo, z_lo);
+    physical(z_root, y);
+    sys_.roots(t_first, y.data(), g_probe.data());
+    ++counters_.root_evals;
+    for (int r = 0; r < n_roots_; ++r) root_dir_[r] = crossed(g_[r], g_probe[r]) ? (g_[r] < 0.0 ? 1 : -1) : 0;
+    g_ = g_probe;
+    // Integrals from the step's start: corrected trapezoids on the quarters done and the
+    // part of this one, with the exact rate of the quadratic integrands.
+    Quad p_root;
+    sys_.power(t_first, y.data(), p_root.data());
+    Quad rate_a = power_rate(tq[0], zq[0], h), rate_b;
+    for (int m = 1; m <= i; ++m) {
+      const bool last = m == i;
+      const double tb = last ? t_first : tq[m];
+      const Vec& zb = last ? z_root : zq[m];
+      const Quad& pb = last ? p_root : pq[m];
+      rate_b = power_rate(tb, zb, h);
+      const double d = tb - tq[m - 1];
+      q_ += (0.5 * d) * (pq[m - 1] + pb) + (d * d / 12.0) * (rate_a - rate_b);
+      rate_a = rate_b;
+    }
+    t_ = t_first;
+    z_ = z_root;
+    p_ = p_root;
+  }
+
+  // d/dt of the integrands along the solution at (t, z): they are quadratic in y, so a central
+  // difference along y' is exact whatever its length (taken as the step h).
+  Quad power_rate(double t, const Vec& z, double h) const {
+    const Vec dz = G_.lazyProduct(z);
+    Offset y_plus, y_minus;
+    physical(z + h * dz, y_plus);
+    physical(z - h * dz, y_minus);
+    Quad a, b;
+    sys_.power(t, y_plus.data(), a.data());
+    sys_.power(t, y_minus.data(), b.data());
+    return (a - b) / (2.0 * h);
+  }
+
+  System& sys_;
+  double h_max_ = std::numeric_limits<double>::infinity();
+  int n_roots_ = 0;
+  Mat G_ = Mat::Zero();        // balanced: diag(1/scale) G diag(scale)
+  Vec scale_ = Vec::Ones();
+  Vec invariant_ = Vec::Zero(), restore_ = Vec::Zero();  // c (balanced) and c / |c|^2
+  Vec z_ = Vec::Zero();        // balanced state
+  Offset y_ = Offset::Zero();  // physical state at the last point looked at
+  Quad q_ = Quad::Zero(), p_ = Quad::Zero();
+  double t_ = 0.0;
+  std::array<double, MaxRoots> g_{};
+  std::array<int, MaxRoots> root_dir_{};
+  std::array<Ladder, 3> ladders_;  // the uniform step between rows, and the partial ones
+  std::size_t next_ladder_ = 0;
+  RkCounters counters_;
+  long exponentials_ = 0;
+};
+
+}  // namespace clutchjudder
