@@ -41,6 +41,33 @@ double amplitude(const std::vector<double>& wx, double dt, double f) {
   return std::hypot(s_re, s_im);
 }
 
+// A(f) = |S(f)|^2 for S(f) = sum_k w_k x_k exp(-2 pi i f k dt), with dA/df and d2A/df2, in one
+// pass (the phasor of amplitude() weighted by 1, k and k^2): what Newton's method needs.
+void power_derivatives(const std::vector<double>& wx, double dt, double f, double& dA, double& d2A) {
+  const double phase = -2.0 * kPi * f * dt;
+  const double step_re = std::cos(phase), step_im = std::sin(phase);
+  double p_re = 1.0, p_im = 0.0;
+  double ar = 0, ai = 0, br = 0, bi = 0, cr = 0, ci = 0;
+  for (std::size_t k = 0; k < wx.size(); ++k) {
+    const double kk = static_cast<double>(k), v_re = wx[k] * p_re, v_im = wx[k] * p_im;
+    ar += v_re; ai += v_im;
+    br += kk * v_re; bi += kk * v_im;
+    cr += kk * kk * v_re; ci += kk * kk * v_im;
+    const double re = p_re * step_re - p_im * step_im;
+    p_im = p_re * step_im + p_im * step_re;
+    p_re = re;
+    if ((k & 63) == 63) {
+      const double r = std::hypot(p_re, p_im);
+      p_re /= r;
+      p_im /= r;
+    }
+  }
+  // S' = -i kappa b, S'' = -kappa^2 c with kappa = 2 pi dt.
+  const double kappa = 2.0 * kPi * dt;
+  dA = 2.0 * kappa * (ar * bi - ai * br);
+  d2A = 2.0 * kappa * kappa * (br * br + bi * bi - ar * cr - ai * ci);
+}
+
 // The same amplitudes on a whole uniform grid f_j = f0 + j df, j < count: each sample's
 // phasor w_k x_k exp(-2 pi i f_j t_k) is advanced from one frequency to the next by its own
 // fixed rotation, so the work is element-wise over the samples (vectorised by Eigen) instead
@@ -117,8 +144,20 @@ double dominant_frequency(const double* t, const double* x, int n, double f_low,
   for (int j = 0; j < count; ++j)
     if (a[j] > best_a) { best_a = a[j]; best_f = f_low + j * df; }
   if (!(best_a > 0.0)) return kNaN;
-  // Golden-section refinement of the maximum between the neighbouring grid points.
+  // Newton's method on dA/df = 0 from the best grid point, inside the main lobe (4/T wide,
+  // the grid 1/(8T)): quadratic convergence, 3-5 passes over the samples.
   double lo = std::max(f_low, best_f - df), hi = std::min(f_high, best_f + df);
+  double f_n = best_f;
+  for (int it = 0; it < 20; ++it) {
+    double dA, d2A;
+    power_derivatives(wx, dt, f_n, dA, d2A);
+    if (!(d2A < 0.0)) break;  // not concave here: golden section below
+    const double next = f_n - dA / d2A;
+    if (!(next > lo && next < hi)) break;
+    if (std::fabs(next - f_n) <= 1e-9) return next;
+    f_n = next;
+  }
+  // Golden-section refinement of the maximum between the neighbouring grid points.
   const double g = 0.5 * (std::sqrt(5.0) - 1.0);
   double c = hi - g * (hi - lo), d = lo + g * (hi - lo);
   double fc = amplitude(wx, dt, c), fd = amplitude(wx, dt, d);

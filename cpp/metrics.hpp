@@ -35,8 +35,9 @@ constexpr double kJudderBandHigh = 50.0;  // [Hz]
 constexpr double kMinWindow = 0.25;       // shortest slip window for a frequency [s]
 
 // Frequency [Hz] of the largest peak of the Hann-windowed, linearly detrended amplitude
-// spectrum of x(t) in [f_low, f_high], located on a grid of 1/(8T) and refined by
-// golden-section search on the continuous spectrum. NaN if the record is too short.
+// spectrum of x(t) in [f_low, f_high], located on a grid of 1/(8T) and refined by Newton's
+// method on the continuous spectrum (golden section where it is not concave). NaN if the
+// record is too short.
 double dominant_frequency(const double* t, const double* x, int n, double f_low, double f_high);
 
 // x less its centred moving average over one period [s] (n - m + 1 values, m = samples

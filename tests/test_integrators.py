@@ -147,3 +147,81 @@ def test_imex_band_agrees_with_bdf_and_does_not_depend_on_the_band_stiffness(ban
         assert np.abs(a.speed[body] - b.speed[body]).max() < 1e-3, body  # of 105 rad/s
     steps = cj.simulate(p.replace(**{"solver.method": "imex"})).stats.steps
     assert steps < 2000
+
+
+# ---- exact linear phases (cpp/linear_phase.hpp) -------------------------------------------
+# Before contact, in a capped slip or band, and with the disc stuck, the equations are linear
+# with constant coefficients, and solver.method "auto" solves them with the matrix exponential:
+# the error is round-off, whatever rtol.
+
+
+def test_linear_phase_is_exact_whatever_the_tolerance():
+    # measured: 1.3e-12 (speeds) and 1.2e-12 (twists) at every rtol, 1,000 steps, one
+    # exponential; erk needs rtol 1e-11 for that
+    t = np.linspace(0.0, T_END, 501)
+    w_ex, th_ex = exact(t)
+    for rtol in (1e-3, 1e-6, 1e-9):
+        w, th, stats = run("auto", rtol, t)
+        assert np.abs(w - w_ex).max() <= 1e-11 * np.abs(w_ex).max(), rtol
+        assert np.abs(th - th_ex).max() <= 1e-11 * np.abs(th_ex).max(), rtol
+        assert stats["exact_steps"] == stats["steps"] > 0 and stats["rhs_evals"] == 0
+        assert stats["exponentials"] == 1  # one step length on the uniform grid
+
+
+def test_linear_phase_conserves_the_energy_of_the_free_chain():
+    # measured 2.5e-13 relative at rtol 1e-6 (erk at rtol 1e-9 is held to 1e-6 above)
+    t = np.linspace(0.0, T_END, 2001)
+    w, th, _ = run("auto", 1e-6, t)
+    p = PAPER
+    J = np.array([p.inertias.disc, p.inertias.hub, p.inertias.gearbox, p.inertias.differential,
+                  p.inertias.wheels, p.inertias.vehicle])
+    k = np.array([p.damper.stiffness_drive_1, p.compliances.input_shaft.stiffness,
+                  p.compliances.propeller_shaft.stiffness, p.compliances.half_shafts.stiffness,
+                  p.compliances.tyres.stiffness])
+    energy = 0.5 * (w**2 @ J) + 0.5 * (th**2 @ k)
+    e0 = 0.5 * k[1] * TWIST0**2
+    assert np.abs(energy - e0).max() <= 1e-11 * e0
+
+
+def test_exact_band_phase_agrees_with_imex_at_a_tight_tolerance():
+    # The paper's engagement (lining B) from 4.9 s, locked in the capped Karnopp band (|lambda|
+    # 3.3e5 1/s) and crossing two damper breaks, against IMEX at rtol 1e-12 (12,235 steps).
+    # Measured at every rtol: speeds 3.3e-12, twists 5.9e-12 relative, damper switches within
+    # 3.3e-14 s, clutch energy 8.2e-9 J (Boole's rule on the quarter steps), in 200 steps.
+    p = cj.paper_parameters("B")
+    m = p.to_native()
+    r = cj.simulate(p)
+    i = int(np.searchsorted(r.t, 4.9))
+    assert r.data[i, 23] == 0 and r.data[i, 24] == 1  # in the band, capped
+    y0 = np.concatenate([r.data[i, 1:8], r.data[i, 8:15]])
+    t = np.linspace(r.t[i], 5.0, 101)
+
+    def go(method, rtol):
+        raw = _core.run(m, y0, t, rtol, 1e-2 * rtol, 10**7, 10**6, 0.0, 5, False,
+                        SOLVER_METHODS[method])
+        assert raw["flag"] == 0, raw["flag_name"]
+        return raw
+
+    ref = go("imex", 1e-12)
+    scale = np.abs(ref["output"][:, 1:20]).max(axis=0)
+    kinds = ref["events"][:, 1]
+    assert list(kinds) == [4, 4, 6]  # two damper stages, end of release
+    for rtol in (1e-3, 1e-6):
+        a = go("auto", rtol)
+        err = np.abs(a["output"][:, 1:20] - ref["output"][:, 1:20]).max(axis=0) / scale
+        assert err[:7].max() <= 1e-10 and err[14:19].max() <= 1e-10, (rtol, err)
+        assert np.array_equal(a["events"][:, 1:], ref["events"][:, 1:])
+        assert np.abs(a["events"][:, 0] - ref["events"][:, 0]).max() <= 1e-12
+        energy = np.abs(a["output"][:, 31:33] - ref["output"][:, 31:33]).max()
+        assert energy <= 1e-7 * ref["output"][-1, 31], energy
+        assert a["stats"]["exact_steps"] == a["stats"]["steps"]
+
+
+def test_auto_solves_the_capped_phases_exactly():
+    # paper engagement: Verner while slipping under the load, exact from the cap (4.76 s) on
+    r = cj.simulate(cj.paper_parameters("B"))
+    s = r.stats
+    assert 0 < s.exact_steps < s.steps and s.exact_steps + s.explicit_steps == s.steps
+    assert s.exponentials >= 4  # one per phase at least: cap, band, two damper stages
+    imex = cj.simulate(cj.paper_parameters("B").replace(**{"solver.method": "imex"}))
+    assert imex.stats.exact_steps == 0

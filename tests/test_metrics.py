@@ -14,6 +14,34 @@ def test_dominant_frequency_of_a_sinusoid_on_a_trend():
     assert np.isnan(dominant_frequency(t[:100], x[:100]))  # shorter than 0.25 s
 
 
+def _spectral_peak_by_numpy(t, x, f_min=1.0, f_max=50.0):
+    """The same definition, independently: detrend, Hann, |DTFT| maximised by SciPy."""
+    from scipy.optimize import minimize_scalar
+    n, tk = len(t), t - t[0]
+    trend = np.polyval(np.polyfit(tk, x, 1), tk)
+    wx = np.hanning(n) * (x - trend)
+    k, dt, T = np.arange(n), tk[-1] / (n - 1), tk[-1]
+
+    def minus_amp(f):
+        return -abs(np.sum(wx * np.exp(-2j * np.pi * f * k * dt)))
+
+    grid = np.arange(f_min, f_max, 1 / (8 * T))
+    f0 = grid[np.argmin([minus_amp(f) for f in grid])]
+    return minimize_scalar(minus_amp, bounds=(f0 - 1 / (8 * T), f0 + 1 / (8 * T)),
+                           method="bounded", options={"xatol": 1e-11}).x
+
+
+def test_dominant_frequency_is_the_spectral_maximum():
+    # the native grid search and Newton refinement against NumPy and SciPy; measured to 2e-7 Hz
+    rng = np.random.default_rng(7)
+    t = np.linspace(4.222, 4.844, 623)  # the paper's slip window at 1 kHz
+    for _ in range(10):
+        f1, f2 = rng.uniform(2, 45, 2)
+        x = (np.sin(2 * np.pi * f1 * t) + 0.4 * np.sin(2 * np.pi * f2 * t + 1) + 30 * t
+             + 0.01 * rng.standard_normal(t.size))
+        assert dominant_frequency(t, x) == pytest.approx(_spectral_peak_by_numpy(t, x), abs=1e-6)
+
+
 def test_oscillation_removes_the_trend_and_keeps_the_amplitude():
     t = np.arange(0, 0.6, 1e-3)
     f = 7.0

@@ -178,12 +178,13 @@ def _print_summary(result, wall_s: float, out) -> None:
     for line in _table(_metric_rows(result.metrics), "<><"):
         print(line, file=out)
     print(file=out)
-    method = {"auto": "Verner 8(7) while slipping, IMEX ARK5(4) in a stiff Karnopp band",
+    method = {"auto": "exact in linear phases, else Verner 8(7), IMEX ARK5(4) in a stiff band",
               "imex": "Verner 8(7) while slipping, IMEX ARK5(4) in the Karnopp band",
               "bdf": "CVODES BDF", "erk": "Verner 8(7)"}[p.solver.method]
     print(f"solver ({method}, rtol {p.solver.rtol:g}, atol {p.solver.atol:g})", file=out)
     solver = [("steps", f"{s.steps:d}"),
               ("of them Runge-Kutta", f"{s.explicit_steps:d}"),
+              ("of them exact (linear phases)", f"{s.exact_steps:d}"),
               ("RHS evaluations", f"{s.rhs_evals:d}"),
               ("Jacobian evaluations", f"{s.jacobian_evals:d}"),
               ("error-test failures", f"{s.error_test_failures:d}"),

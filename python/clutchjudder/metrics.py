@@ -16,7 +16,8 @@ Definitions (all on the output grid; the slip window is [contact, lock-up], or
   dynamic propeller-shaft torque in the slip window (linear trend removed, Hann window), in
   the band 1-50 Hz (judder is 5-20 Hz, paper Sec. 1; the band stops below the higher
   driveline modes, 69 Hz and up): located on a grid of 1/(8 T) for a window of T seconds and
-  refined by golden-section search on the continuous spectrum; NaN if T < 0.25 s.
+  refined by Newton's method on the continuous spectrum (golden section where it is not
+  concave); NaN if T < 0.25 s.
 - dynamic propeller-shaft torque: T34 - M_f (J4 + J5 + J6) / (J1 + ... + J6), the shaft torque
   less the part that accelerates its downstream inertias as if the driven chain were rigid.
 - ``judder_torque_pp_Nm``: max - min of the dynamic propeller-shaft torque in the slip window.

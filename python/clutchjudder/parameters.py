@@ -318,10 +318,12 @@ class SolverOptions(_Group):
     max_step: float = quantity(0.0, "s", "assumed", "largest step (0: unlimited)", "nonnegative")
     method: str = field(default="auto", metadata={
         "unit": "-", "source": "measured (benchmarks/bench_simulate.py)",
-        "doc": "'auto': explicit Verner 8(7) while slipping or stuck and in a mildly stiff "
-               "Karnopp band, IMEX ARK5(4) (the band coupling implicit) in a stiff one; "
-               "'imex': IMEX in every band; 'erk': Verner everywhere (slow in a narrow band: "
-               "the band is stiff); 'bdf': CVODES BDF everywhere"})
+        "doc": "'auto': the exact solution (matrix exponential) of every phase that is "
+               "linear with constant coefficients (friction capped at M_e, disc stuck, before "
+               "contact, band after the release), else explicit Verner 8(7), and IMEX "
+               "ARK5(4) (the band coupling implicit) in a stiff band; 'imex': Verner, IMEX in "
+               "every band; 'erk': Verner everywhere (slow in a narrow band: the band is "
+               "stiff); 'bdf': CVODES BDF everywhere"})
     max_order: float = quantity(5, "-", "CVODE default", "largest BDF order, 1 to 5", "positive")
     stability_limit_detection: bool = field(default=False, metadata={
         "unit": "-", "source": "CVODE option (off: measured slower on the paper's cases)",
