@@ -30,9 +30,23 @@ BatchOutput run_batch(const std::vector<BatchSample>& samples, const RunOptions&
     try {
       Engagement engagement;
       std::vector<double> rows(static_cast<std::size_t>(n_out) * kColumns);
+      std::vector<double> t_run;
+      t_run.reserve(t_out.size());
       for (std::size_t i = next++; i < n; i = next++) {
         const BatchSample& s = samples[i];
-        RunStatus st = engagement.run(*s.model, s.y0, options, t_out.data(), n_out, rows.data());
+        // Without traces, the rows before a quiescent contact are not written: the metrics
+        // read none of them but the first (no load, no friction torque there), and the run
+        // from contact on is the same. 4,222 of the paper's 5,001 rows: 0.1 ms a sample.
+        const double* times = t_out.data();
+        int n_times = n_out;
+        if (trace_stride == 0 && n_out > 1 && quiescent(*s.model, s.y0)) {
+          const auto first = std::lower_bound(t_out.begin() + 1, t_out.end(), s.model->contact_time);
+          t_run.assign(1, t_out[0]);
+          t_run.insert(t_run.end(), first, t_out.end());
+          times = t_run.data();
+          n_times = static_cast<int>(t_run.size());
+        }
+        RunStatus st = engagement.run(*s.model, s.y0, options, times, n_times, rows.data());
         out.flag[i] = st.flag;
         out.flag_name[i] = st.flag_name;
         out.message[i] = st.message;

@@ -122,6 +122,8 @@ void observe(const ModelData& m, const Mode& mode, double t, const double* y, co
   row[ColDampingEnergy] = q[1];
 }
 
+}  // namespace
+
 // The driven chain moves as one rigid body with every spring unloaded, so with no
 // clamp load nothing but the free-running flywheel changes: the solution is exact.
 bool quiescent(const ModelData& m, const State& y) {
@@ -134,6 +136,8 @@ bool quiescent(const ModelData& m, const State& y) {
     if (y[b] != y[1]) return false;
   return true;
 }
+
+namespace {
 
 // SUNDIALS returns its flag names as malloc'd strings for the caller to free.
 std::string take_name(char* name) {

@@ -114,6 +114,11 @@ class Engagement {
   std::unique_ptr<Impl> impl_;
 };
 
+// Is the driven chain at rest relative to itself with every spring unloaded (the paper's
+// start)? Then, until cushion contact, only the free-running flywheel moves, and run() writes
+// the rows before contact from the solution in closed form.
+bool quiescent(const ModelData& m, const State& y);
+
 // Convert the absolute-angle state [w0..w6, th0..th6] to the integrated layout.
 State state_from_absolute(const double* speeds, const double* angles);
 

@@ -180,7 +180,7 @@ class LinearPhase {
   // Phase of the fastest mode over one step [rad]: switches are looked for every 0.5 rad (12.5
   // points per period; Verner 8(7) looks every ~2 rad, at its step ends). Paper engagement,
   // lining B: 719 / 478 / 240 steps for 1 / 2 / 4 rad, the solution unchanged.
-  static constexpr double kStepPhase = 2.0;
+  static constexpr double kStepPhase = 4.0;
   static constexpr double kTaylorNorm = 0.5;  // ||G h / 2^s||_1 at which the series is taken
 
   // exp(G h / 2^j) for j = 0 .. s (levels[2]: the quarter step).

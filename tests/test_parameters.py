@@ -171,3 +171,21 @@ def test_solver_only_replace_equals_the_validated_path():
     assert p.solver.rtol == 1e-6  # the original is untouched
     with pytest.raises(ParameterError, match="solver.method"):
         p.replace(**{"solver.method": "rk4"})
+
+
+def test_damper_breakpoints_lie_on_the_damper_curve():
+    # breakpoints() writes the torques at the breaks directly; torque() is Eq. 5 itself
+    rng = np.random.default_rng(3)
+    base = cj.paper_parameters("B")
+    for symmetric in (True, False):
+        for _ in range(10):
+            k = rng.uniform(0.5, 20.0, 4) / cj.parameters.DEG
+            kw = {"damper.stiffness_drive_1": k[0], "damper.stiffness_drive_2": k[1],
+                  "damper.stiffness_coast_1": k[0] if symmetric else k[2],
+                  "damper.stiffness_coast_2": k[3],
+                  "damper.break_angle_drive": rng.uniform(0.5, 8.0) * cj.parameters.DEG,
+                  "damper.break_angle_coast": -rng.uniform(0.5, 8.0) * cj.parameters.DEG}
+            d = base.replace(**kw).damper
+            angles, torques, stiff = d.breakpoints()
+            assert len(angles) == (2 if symmetric else 3) and len(stiff) == len(angles) + 1
+            np.testing.assert_allclose(torques, d.torque(angles), rtol=1e-15, atol=1e-12)

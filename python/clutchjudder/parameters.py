@@ -197,15 +197,20 @@ class DamperSpring(_Group):
 
     def breakpoints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(angles, torques at them, stiffness of each stage) for the native core."""
+        # The first stages start unloaded at zero twist (Eq. 5), so a break's torque is its
+        # first stage's stiffness times its angle (plain floats: torque() on three values
+        # costs half of to_native()).
         angles = [self.break_angle_coast]
+        torques = [self.stiffness_coast_1 * self.break_angle_coast]
         stiff = [self.stiffness_coast_2, self.stiffness_coast_1]
         if self.stiffness_coast_1 != self.stiffness_drive_1:
             angles.append(0.0)  # a kink at zero only when the first stages differ
+            torques.append(0.0)
             stiff.append(self.stiffness_drive_1)
         angles.append(self.break_angle_drive)
+        torques.append(self.stiffness_drive_1 * self.break_angle_drive)
         stiff.append(self.stiffness_drive_2)
-        a = np.array(angles)
-        return a, self.torque(a), np.array(stiff)
+        return np.array(angles), np.array(torques), np.array(stiff)
 
 
 @dataclass(frozen=True)
