@@ -170,6 +170,7 @@ class Stepper {
   virtual ~Stepper() = default;
   virtual int configure(const RunOptions& opt, int n_roots) = 0;
   virtual int restart(double t, const double* y, const double* q) = 0;
+  // budget: the steps left for the run when the phase began (solver.max_steps is run-wide)
   virtual int advance(double tout, double tstop, long budget, double& t_ret) = 0;
   virtual void read(double* y, double* q) = 0;  // state and energies where advance stopped
   virtual void root_info(int* info) = 0;

@@ -92,7 +92,8 @@ class LinearPhase {
     return 0;
   }
 
-  // Step until t_out or t_stop (exactly, as the steps are cut to end there), or a root.
+  // Step until t_out or t_stop (exactly, as the steps are cut to end there), or a root, while
+  // the steps since the restart stay within `budget`.
   int advance(double t_out, double t_stop, long budget, double& t_ret) {
     if (t_ >= t_stop && t_out >= t_stop) {
       t_ret = t_;
@@ -121,7 +122,7 @@ class LinearPhase {
     std::array<double, 5> tq;
     std::array<double, MaxRoots> g_new{};
     for (long k = 0; k < n; ++k) {
-      if (k >= budget) {
+      if (counters_.steps >= budget) {  // steps since the restart
         t_ret = t_;
         return RkTooMuchWork;
       }

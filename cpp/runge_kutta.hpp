@@ -107,9 +107,9 @@ class RungeKutta {
   }
 
   // Step until t_out is passed (then interpolate there), t_stop is reached exactly, or a root
-  // is found, taking at most `budget` steps. The state at the returned time is read().
+  // is found, while the steps since the restart stay within `budget`. The state at the
+  // returned time is read().
   int advance(double t_out, double t_stop, long budget, double& t_ret) {
-    long taken = 0;
     while (true) {
       if (pending_root_ && t_root_ <= t_out) {
         pending_root_ = false;
@@ -127,13 +127,12 @@ class RungeKutta {
         interpolate(t_out, out_);
         return RkSuccess;
       }
-      if (taken >= budget) {
+      if (counters_.steps >= budget) {
         t_ret = t_;
         out_ = y_;
         return RkTooMuchWork;
       }
       const int flag = step(t_stop);
-      ++taken;
       if (flag < 0) {
         t_ret = t_;
         out_ = y_;

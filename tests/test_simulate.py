@@ -63,6 +63,15 @@ def test_step_budget_failure_raises_with_partial_result():
     assert np.isfinite(part.data).all()
 
 
+def test_step_budget_runs_out_in_an_exact_linear_phase():
+    # the paper engagement takes ~730 Runge-Kutta steps to the cap at 4.76 s, then exact ones
+    p = cj.paper_parameters("B").replace(**{"solver.max_steps": 800})
+    with pytest.raises(IntegrationError, match="exact linear phase") as err:
+        cj.simulate(p)
+    assert err.value.flag == "ARK_TOO_MUCH_WORK" and 4.76 < err.value.t_reached < 5.0
+    assert np.isfinite(err.value.partial.data).all()
+
+
 def test_chattering_guard_raises():
     p = cj.paper_parameters("B").replace(**{"solver.max_events": 2})
     with pytest.raises(IntegrationError, match="TOO_MANY_EVENTS"):

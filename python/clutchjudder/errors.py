@@ -25,8 +25,8 @@ class IntegrationError(RuntimeError):
     """The integrator could not finish the engagement.
 
     ``flag`` is the failing integrator's flag name: CVODE's (``"CV_TOO_MUCH_WORK"``) in the
-    BDF phases; in the Runge-Kutta ones ARKODE's name for the same failure
-    (``"ARK_TOO_MUCH_WORK"``), as the native Runge-Kutta code uses ARKODE's numbering; ``code`` its
+    BDF phases; in the Runge-Kutta and exact linear ones ARKODE's name for the same failure
+    (``"ARK_TOO_MUCH_WORK"``), as the native code uses ARKODE's numbering; ``code`` its
     number, ``t_reached`` the time reached [s] and ``partial`` the :class:`Result` up to
     that time (the output samples that were reached).
     """
@@ -36,7 +36,7 @@ class IntegrationError(RuntimeError):
         self.code = code
         self.t_reached = t_reached
         self.partial = partial
-        solver = "Runge-Kutta" if flag.startswith("ARK_") else "CVODE"
+        solver = "the native integrator" if flag.startswith("ARK_") else "CVODE"
         text = f"{solver} failed with {flag} ({code}) at t = {t_reached:.9g} s"
         if message:
             text += f": {message}"
