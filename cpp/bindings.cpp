@@ -150,7 +150,7 @@ py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_ou
   stats["root_function_evals"] = s.root_evals;
   stats["restarts"] = s.restarts;
   stats["explicit_steps"] = s.explicit_steps;
-  stats["exact_steps"] = s.exact_steps;
+  stats["exponential_steps"] = s.exponential_steps;
   stats["exponentials"] = s.exponentials;
   stats["last_step"] = s.last_step;
   py::dict r;

@@ -380,13 +380,39 @@ class ErkStepper final : public Stepper {
   int n_roots_ = 0;
 };
 
-// The model as the exact linear phase sees it (linear_time_invariant(): y' = A y + b).
+// The model as the exponential integrator sees it: y' = A y + b in a linear phase
+// (linear_time_invariant()); y' = A y + b + d M_f(t, w) while slipping under the load, with
+// the friction torque M_f the scalar forcing (Eqs. 6-8) and the rest linear (MODEL.md 6).
 struct LinearSystem {
   const UserData* u;
+  bool forced = false;
   void linear_part(double t, Jacobian& A, State& b) const {
     const State zero = State::Zero();
     rhs(*u->model, u->mode, t, zero.data(), b.data());  // b = f(t, 0)
     jacobian(*u->model, u->mode, t, zero.data(), A);
+    if (!forced) return;
+    // Take the friction torque out: it enters as -M_f / J0 and +M_f / J1, here d M_f.
+    State d;
+    forcing_direction(d);
+    const FrictionState f = friction_torque(*u->model, u->mode, 0.0, load(t));
+    b -= d * f.torque;
+    A.col(0) -= d * f.dtorque;
+    A.col(1) += d * f.dtorque;
+  }
+  void forcing_direction(State& d) const {
+    d.setZero();
+    d[0] = -u->model->inv_inertia[0];
+    d[1] = u->model->inv_inertia[1];
+  }
+  void forcing_argument(State& e) const {  // the slip w = w0 - w1
+    e.setZero();
+    e[0] = 1.0;
+    e[1] = -1.0;
+  }
+  void forcing(double fn, double w, double& m, double& dm_dw) const {
+    const FrictionState f = friction_torque(*u->model, u->mode, w, fn);
+    m = f.torque;
+    dm_dw = f.dtorque;
   }
   void roots(double t, const double* y, double* g) const { roots_at_load(*u->model, u->mode, load(t), y, g); }
   void power(double t, const double* y, double* p) const {
@@ -398,25 +424,34 @@ struct LinearSystem {
     c.setZero();
     for (int b = 0; b < kBodies; ++b) c[b] = u->model->inertia[b];
   }
-  // F_n at t: the switching functions and the power are asked for at the same times.
+  // F_n at t: the collocation, the switching functions and the power ask at the same few
+  // times (the quarter points of a step), so the last eight are kept.
   double load(double t) const {
-    if (t != load_t_) {
-      double dfn;
-      clamp_load(*u->model, t, load_, dfn);
-      load_t_ = t;
-    }
-    return load_;
+    for (int i = 0; i < kLoads; ++i)
+      if (load_t_[i] == t) return load_[i];
+    double dfn;
+    const int i = next_load_;
+    next_load_ = (next_load_ + 1) % kLoads;
+    clamp_load(*u->model, t, load_[i], dfn);
+    load_t_[i] = t;
+    return load_[i];
   }
-  void forget_load() { load_t_ = std::numeric_limits<double>::quiet_NaN(); }
-  mutable double load_t_ = std::numeric_limits<double>::quiet_NaN(), load_ = 0.0;
+  void forget_load() { load_t_.fill(std::numeric_limits<double>::quiet_NaN()); }
+  static constexpr int kLoads = 8;
+  mutable std::array<double, kLoads> load_t_{}, load_{};
+  mutable int next_load_ = 0;
 };
 
-// Phases that are linear with constant coefficients, solved exactly (linear_phase.hpp).
-class ExactStepper final : public Stepper {
+// The exponential integrator (linear_phase.hpp): NU = 0, phases that are linear with
+// constant coefficients, solved exactly; NU = 5, slip under the load, the linear part exact
+// and the friction torque collocated as a quartic in each step.
+template <int NU>
+class ExponentialStepper final : public Stepper {
  public:
-  explicit ExactStepper(UserData* ud) : sys_{ud}, phase_(sys_) {}
+  explicit ExponentialStepper(UserData* ud) : sys_{ud, NU > 0}, phase_(sys_) { sys_.forget_load(); }
   int configure(const RunOptions& opt, int n_roots) override {
     phase_.set_max_step(fastest_spring_frequency(*sys_.u->model), opt.max_step);
+    phase_.set_tolerances(opt.rtol, opt.atol);
     phase_.set_root_count(n_roots);
     n_roots_ = n_roots;
     return 0;
@@ -439,7 +474,8 @@ class ExactStepper final : public Stepper {
   void collect(SolverStats& s) override {
     const RkCounters& c = phase_.counters();
     s.steps += c.steps;
-    s.exact_steps += c.steps;
+    s.exponential_steps += c.steps;
+    s.err_test_fails += c.error_test_fails;
     s.root_evals += c.root_evals;
     s.jac_evals += 1;  // the linear part, once per phase
     s.exponentials += phase_.exponentials();
@@ -448,18 +484,22 @@ class ExactStepper final : public Stepper {
   std::string flag_name(int flag) const override { return take_name(ARKodeGetReturnFlagName(flag)); }
   std::string failure_message(int flag) const override {
     switch (flag) {
-      case RkTooMuchWork: return "exact linear phase: the step budget (solver.max_steps) ran out";
-      case RkErrorFailure: return "exact linear phase: the matrix exponential is not finite";
-      case RkRepeatedRhsError: return "exact linear phase: the linear part is not finite";
+      case RkTooMuchWork: return "exponential integrator: the step budget (solver.max_steps) ran out";
+      case RkErrorFailure:
+        return "exponential integrator: the matrix exponential is not finite, or the friction "
+               "collocation failed down to a step too small for the time";
+      case RkRepeatedRhsError: return "exponential integrator: the linear part is not finite";
       default: return "";
     }
   }
 
  private:
   LinearSystem sys_;
-  LinearPhase<kStates, 2, LinearSystem, kFixedRoots + kMaxDamperBreaks> phase_;
+  LinearPhase<kStates, 2, LinearSystem, kFixedRoots + kMaxDamperBreaks, NU> phase_;
   int n_roots_ = 0;
 };
+using ExactStepper = ExponentialStepper<0>;
+using ForcedStepper = ExponentialStepper<5>;
 
 }  // namespace
 
@@ -470,6 +510,7 @@ struct Engagement::Impl {
   std::unique_ptr<BdfStepper> bdf;
   std::unique_ptr<ErkStepper> erk;
   std::unique_ptr<ExactStepper> exact;
+  std::unique_ptr<ForcedStepper> forced;
   std::array<int, kFixedRoots + kMaxDamperBreaks> root_info{};
 
   Impl() {
@@ -486,6 +527,7 @@ struct Engagement::Impl {
     bdf = std::make_unique<BdfStepper>(c, &ud);
     erk = std::make_unique<ErkStepper>(&ud);
     exact = std::make_unique<ExactStepper>(&ud);
+    forced = std::make_unique<ForcedStepper>(&ud);
   }
 
   // BDF, or (auto) the exact solution of a linear phase, or Runge-Kutta: IMEX in a stiff
@@ -493,6 +535,8 @@ struct Engagement::Impl {
   Stepper* stepper_for(const ModelData& model, const Mode& mode, double t, int method, bool stiff_band) {
     if (method == MethodBdf) return bdf.get();
     if (method == MethodAuto && linear_time_invariant(model, mode, t)) return exact.get();
+    if (method == MethodAuto && (mode.friction == SlipPositive || mode.friction == SlipNegative))
+      return forced.get();
     erk->use_imex(mode.friction == Band &&
                   (method == MethodImex || (method == MethodAuto && stiff_band)));
     return erk.get();
@@ -567,7 +611,7 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   I.ud.mode = mode_at(model, t, y.data());
   const int n_roots = root_count(model);
   for (Stepper* s : {static_cast<Stepper*>(I.bdf.get()), static_cast<Stepper*>(I.erk.get()),
-                     static_cast<Stepper*>(I.exact.get())}) {
+                     static_cast<Stepper*>(I.exact.get()), static_cast<Stepper*>(I.forced.get())}) {
     const int flag = s->configure(opt, n_roots);
     if (flag != 0) { active = s; return fail(flag, t); }
   }

@@ -59,8 +59,9 @@ struct SolverStats {
   long steps = 0, rhs_evals = 0, jac_evals = 0, lin_setups = 0, err_test_fails = 0;
   long nonlin_iters = 0, nonlin_conv_fails = 0, root_evals = 0, restarts = 0;
   long explicit_steps = 0;  // of steps, those taken by the explicit Runge-Kutta method
-  long exact_steps = 0;     // of steps, those of exactly solved linear phases (linear_phase.hpp)
-  long exponentials = 0;    // matrix exponentials computed for them
+  long exponential_steps = 0;  // of steps, the exponential integrator's (linear_phase.hpp):
+                               // linear phases exact, slip with the friction collocated
+  long exponentials = 0;       // matrix exponentials computed for them
   double last_step = 0.0;
 };
 
@@ -68,7 +69,7 @@ struct SolverStats {
 enum Method : int {
   MethodBdf = 0,   // CVODES BDF everywhere
   MethodErk = 1,   // explicit Verner 8(7) everywhere (runge_kutta.hpp)
-  MethodAuto = 2,  // exact in linear phases, else Verner, IMEX ARK5(4) in a stiff band
+  MethodAuto = 2,  // exponential (linear phases exact; slip: friction collocated), IMEX in a stiff band
   MethodImex = 3,  // Verner, but IMEX ARK5(4) in every Karnopp band
 };
 

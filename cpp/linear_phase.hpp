@@ -19,6 +19,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/LU>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -34,11 +35,20 @@ namespace clutchjudder {
 //         void roots(double t, const double* y, double* g)     the switching functions
 //         void power(double t, const double* y, double* p)     the NQ integrands q' = p(t, y)
 //         void invariant(Offset& c)                             c with c^T y conserved (or 0)
-template <int N, int NQ, class System, int MaxRoots>
+// and, with NU = 5 (forced: y' = A y + b + d m(t, w), w = e^T y, m scalar):
+//         void forcing_direction(Offset& d), void forcing_argument(Offset& e)
+//         double load(double t)                        what m depends on in time (F_n(t))
+//         void forcing(double load, double w, double& m, double& dm_dw)
+template <int N, int NQ, class System, int MaxRoots, int NU = 0>
 class LinearPhase {
  public:
-  // z = (y, 1), padded to a multiple of 4 for the vector units.
-  static constexpr int M = ((N + 1 + 3) / 4) * 4;
+  // z = (y, 1, u_0 .. u_{NU-1}), padded to a multiple of 4 for the vector units. With NU = 5
+  // the phase is forced along d by a scalar m(t, w) (the friction torque of a slip under load):
+  // u_0 = m is a quartic in the step, u_k' = u_{k+1}, so exp(G tau) carries it exactly too.
+  static constexpr int K = N + 1 + NU;  // states in use
+  static constexpr int M = ((K + 3) / 4) * 4;
+  static constexpr bool kForced = NU > 0;
+  static_assert(NU == 0 || NU == 5, "the forced phase collocates a quartic (5 coefficients)");
   using Mat = Eigen::Matrix<double, M, M>;
   using Vec = Eigen::Matrix<double, M, 1>;
   using Matrix = Eigen::Matrix<double, N, N>;
@@ -47,6 +57,23 @@ class LinearPhase {
 
   explicit LinearPhase(System& system) : sys_(system) {
     for (auto& l : ladders_) l.levels.resize(kMaxLevels);
+    if constexpr (kForced) {
+      // m at tau_i = i h / 4 from b_k = h^k a_k: m_i = sum_k (i/4)^k / k! b_k.
+      Eigen::Matrix<double, NU, NU> V;
+      for (int i = 0; i < NU; ++i) {
+        double term = 1.0;
+        for (int k = 0; k < NU; ++k) {
+          V(i, k) = term;
+          term *= (0.25 * i) / (k + 1);
+        }
+      }
+      nodes_to_coefficients_ = V.inverse();
+    }
+  }
+
+  void set_tolerances(double rtol, double atol) {
+    rtol_ = rtol;
+    atol_ = atol;
   }
 
   // Longest step [s]: the quarter steps at which switches are looked for must resolve the
@@ -62,6 +89,7 @@ class LinearPhase {
   int restart(double t, const double* y, const double* q) {
     counters_ = RkCounters{};
     exponentials_ = 0;
+    continued_ = false;
     for (auto& l : ladders_) l.h = 0.0;  // propagators of the last phase
     Matrix A;
     Offset b;
@@ -69,8 +97,18 @@ class LinearPhase {
     G_.setZero();
     G_.template topLeftCorner<N, N>() = A;
     G_.col(N).template head<N>() = b;
+    if constexpr (kForced) {
+      Offset d, e;
+      sys_.forcing_direction(d);
+      sys_.forcing_argument(e);
+      G_.col(N + 1).template head<N>() = d;
+      for (int k = 0; k + 1 < NU; ++k) G_(N + 1 + k, N + 2 + k) = 1.0;
+      argument_.setZero();
+      argument_.template head<N>() = e;
+    }
     if (!G_.allFinite()) return RkRepeatedRhsError;
     balance();
+    if constexpr (kForced) argument_ = argument_.cwiseProduct(scale_);  // w = e^T y, balanced
     Offset c;
     sys_.invariant(c);
     invariant_.setZero();
@@ -104,30 +142,44 @@ class LinearPhase {
       t_ret = t_;
       return RkSuccess;
     }
-    const long n = std::max(1L, static_cast<long>(std::ceil((t_end - t_) / h_max_ * (1.0 - 1e-12))));
-    const double h = (t_end - t_) / static_cast<double>(n);
+    long left = std::max(1L, static_cast<long>(std::ceil((t_end - t_) / h_max_ * (1.0 - 1e-12))));
+    double h = (t_end - t_) / static_cast<double>(left);
     const Ladder* lad = ladder_for(h);
     if (!lad) {
       t_ret = t_;
       return RkErrorFailure;
     }
-    // Quarter points from the step's start (z1 = E/4 z0, z2 = E/2 z0, z3 = E/4 z2, z4 = E z0):
-    // the solution is carried by one product per step, so the rounding of the propagator, the
-    // same at every step, adds up 4x less (angular momentum drifts ~1e-15 per product).
-    const Mat& quarter = lad->levels[2];
-    const Mat& half = lad->levels[1];
-    const Mat& whole = lad->levels[0];
     std::array<Vec, 5> zq;
     std::array<Quad, 5> pq;
     std::array<double, 5> tq;
     std::array<double, MaxRoots> g_new{};
-    for (long k = 0; k < n; ++k) {
+    while (left > 0) {
       if (counters_.steps >= budget) {  // steps since the restart
         t_ret = t_;
         return RkTooMuchWork;
       }
       const double t0 = t_;
       zq[0] = z_;
+      if constexpr (kForced) {
+        if (!collocate(*lad, h, t0, zq[0])) {
+          // halve the steps to t_end: the tiling stays exact, and the ladder is cached
+          ++counters_.error_test_fails;
+          h *= 0.5;
+          left *= 2;
+          lad = h > 16.0 * std::numeric_limits<double>::epsilon() * std::fabs(t0) ? ladder_for(h) : nullptr;
+          if (!lad) {
+            t_ret = t_;
+            return RkErrorFailure;
+          }
+          continue;
+        }
+      }
+      // Quarter points from the step's start (z1 = E/4 z0, z2 = E/2 z0, z3 = E/4 z2, z4 = E z0):
+      // the solution is carried by one product per step, so the rounding of the propagator, the
+      // same at every step, adds up 4x less (angular momentum drifts ~1e-15 per product).
+      const Mat& quarter = lad->levels[2];
+      const Mat& half = lad->levels[1];
+      const Mat& whole = lad->levels[0];
       pq[0] = p_;
       tq[0] = t0;
       for (int i = 1; i <= 4; ++i) {
@@ -138,7 +190,7 @@ class LinearPhase {
           case 3: zq[3].noalias() = quarter.lazyProduct(zq[2]); break;
           default: zq[4].noalias() = whole.lazyProduct(zq[0]); break;
         }
-        tq[i] = i == 4 ? (k == n - 1 ? t_end : t0 + h) : t0 + 0.25 * i * h;
+        tq[i] = i == 4 ? (left == 1 ? t_end : t0 + h) : t0 + 0.25 * i * h;
         physical(zq[i], y_);
         if (n_roots_ > 0) {
           sys_.roots(tq[i], y_.data(), g_new.data());
@@ -160,6 +212,7 @@ class LinearPhase {
       p_ = pq[4];
       ++counters_.steps;
       counters_.last_step = h;
+      --left;
     }
     t_ret = t_;
     return t_end >= t_stop ? RkStopReached : RkSuccess;
@@ -189,6 +242,11 @@ class LinearPhase {
     double h = 0.0;
     int s = 0;
     std::vector<Mat, Eigen::aligned_allocator<Mat>> levels;
+    // Forced phase: w at the quarter points tau_i = i h / 4 is argument_row z0 + nodes m,
+    // for z0 without forcing and m the forcing at tau = 0, h/4, .., h; coefficients = C m.
+    Eigen::Matrix<double, 4, M> argument_row;
+    Eigen::Matrix<double, 4, (NU > 0 ? NU : 1)> nodes;
+    Eigen::Matrix<double, (NU > 0 ? NU : 1), (NU > 0 ? NU : 1)> coefficients;
   };
 
   // Diagonal similarity with powers of two (Osborne, as LAPACK's gebal): speeds [rad/s] and
@@ -198,9 +256,9 @@ class LinearPhase {
     scale_.setOnes();
     for (int sweep = 0; sweep < 10; ++sweep) {
       bool changed = false;
-      for (int k = 0; k <= N; ++k) {
+      for (int k = 0; k < K; ++k) {
         double c = 0.0, r = 0.0;
-        for (int i = 0; i <= N; ++i) {
+        for (int i = 0; i < K; ++i) {
           if (i == k) continue;
           c += std::fabs(G_(i, k));
           r += std::fabs(G_(k, i));
@@ -245,8 +303,81 @@ class LinearPhase {
     }
     ++exponentials_;
     if (!l.levels[0].allFinite()) return nullptr;
+    if constexpr (kForced) {
+      const Mat three_quarters = l.levels[1] * l.levels[2];
+      const auto e = argument_.transpose();
+      l.argument_row.row(0) = e * l.levels[2];
+      l.argument_row.row(1) = e * l.levels[1];
+      l.argument_row.row(2) = e * three_quarters;
+      l.argument_row.row(3) = e * l.levels[0];
+      // balanced u_k(0) = h^-k b_k / scale, b = V^-1 m
+      for (int k = 0; k < NU; ++k)
+        l.coefficients.row(k) = nodes_to_coefficients_.row(k) * (std::pow(h, -k) / scale_[N + 1 + k]);
+      l.nodes = l.argument_row.template middleCols<NU>(N + 1) * l.coefficients;
+    }
     l.h = h;
     return &l;
+  }
+
+  // Forced phase: the quartic u_0(tau) = m through m(t0, w(t0)) and the quarter points, where
+  // m = F(t, w) is met at each (collocation; Newton on the four node values), written into z's
+  // u-slots. The linear part is exact, so the step is limited by m(t) alone; false when Newton
+  // fails or the quartic term's share of y(t0 + h) exceeds the tolerance (halve the step).
+  bool collocate(const Ladder& lad, double h, double t0, Vec& z) {
+    z.template segment<NU>(N + 1).setZero();
+    std::array<double, NU> load;
+    for (int i = 0; i < NU; ++i) load[i] = sys_.load(i == NU - 1 ? t0 + h : t0 + 0.25 * i * h);
+    double m0, dm0;
+    sys_.forcing(load[0], argument_.dot(z), m0, dm0);
+    const Eigen::Vector4d base = lad.argument_row * z + lad.nodes.col(0) * m0;
+    const Eigen::Matrix4d coupling = lad.nodes.template rightCols<4>();
+    // First guess: the last step's quartic continued (its u_k at the step's end), else m0.
+    Eigen::Vector4d m = Eigen::Vector4d::Constant(m0), f, df;
+    if (continued_) {
+      for (int i = 1; i <= 4; ++i) {
+        const double tau = 0.25 * i * h;
+        double term = 1.0, sum = 0.0;
+        for (int k = 0; k < NU; ++k) {
+          sum += term * last_forcing_[k];
+          term *= tau / (k + 1);
+        }
+        m[i - 1] = sum;
+      }
+    }
+    // Chord iterations: the Jacobian of the first one (the 4 x 4 inverse in closed form).
+    Eigen::Matrix4d J_inv;
+    bool converged = false;
+    for (int it = 0; it < 12 && !converged; ++it) {
+      const Eigen::Vector4d w = base + coupling * m;
+      for (int i = 0; i < 4; ++i) sys_.forcing(load[i + 1], w[i], f[i], df[i]);
+      if (it == 0) J_inv = (Eigen::Matrix4d::Identity() - df.asDiagonal() * coupling).inverse();
+      const Eigen::Vector4d delta = J_inv * (m - f);
+      m -= delta;
+      if (!delta.allFinite()) return false;
+      converged = delta.cwiseAbs().maxCoeff() <= 1e-13 * (m.cwiseAbs().maxCoeff() + std::fabs(m0));
+    }
+    if (!converged) return false;
+    Eigen::Matrix<double, NU, 1> nodes;
+    nodes << m0, m;
+    const Eigen::Matrix<double, NU, 1> u = lad.coefficients * nodes;
+    z.template segment<NU>(N + 1) = u;
+    // error: what the quartic term adds to y(t0 + h), in the weighted RMS norm
+    Offset y0, v;
+    physical(z, y0);
+    v = lad.levels[0].col(N + NU).template head<N>().cwiseProduct(scale_.template head<N>()) * u[NU - 1];
+    const double err = std::sqrt((v.array() / (rtol_ * y0.array().abs() + atol_)).square().mean());
+    if (err > 1.0) return false;
+    // The quartic's value and derivatives at the step's end, for the next step's first guess.
+    for (int k = 0; k < NU; ++k) {
+      double sum = 0.0, term = 1.0;
+      for (int j = k; j < NU; ++j) {
+        sum += term * u[j] * scale_[N + 1 + j];
+        term *= h / (j - k + 1);
+      }
+      last_forcing_[k] = sum;
+    }
+    continued_ = true;
+    return true;
   }
 
   // Keep c^T E = c^T for the invariant c (angular momentum): the rounding of each squaring
@@ -351,17 +482,18 @@ class LinearPhase {
     p_ = p_root;
   }
 
-  // d/dt of the integrands along the solution at (t, z): they are quadratic in y, so a central
-  // difference along y' is exact whatever its length (taken as the step h).
+  // d/dt of the integrands along the solution at (t, z), by a central difference along y'
+  // (exact for the quadratic integrands of a linear phase; O(eps^2) with a forced friction).
   Quad power_rate(double t, const Vec& z, double h) const {
     const Vec dz = G_.lazyProduct(z);
+    const double eps = 1e-3 * h;
     Offset y_plus, y_minus;
-    physical(z + h * dz, y_plus);
-    physical(z - h * dz, y_minus);
+    physical(z + eps * dz, y_plus);
+    physical(z - eps * dz, y_minus);
     Quad a, b;
     sys_.power(t, y_plus.data(), a.data());
     sys_.power(t, y_minus.data(), b.data());
-    return (a - b) / (2.0 * h);
+    return (a - b) / (2.0 * eps);
   }
 
   System& sys_;
@@ -370,6 +502,11 @@ class LinearPhase {
   Mat G_ = Mat::Zero();        // balanced: diag(1/scale) G diag(scale)
   Vec scale_ = Vec::Ones();
   Vec invariant_ = Vec::Zero(), restore_ = Vec::Zero();  // c (balanced) and c / |c|^2
+  Vec argument_ = Vec::Zero();  // forced phase: w = argument_^T z (balanced)
+  Eigen::Matrix<double, (NU > 0 ? NU : 1), (NU > 0 ? NU : 1)> nodes_to_coefficients_;
+  double rtol_ = 1e-6, atol_ = 1e-8;
+  std::array<double, (NU > 0 ? NU : 1)> last_forcing_{};  // forced: u_k at the last step's end
+  bool continued_ = false;                                 // ... and there was one
   Vec z_ = Vec::Zero();        // balanced state
   Offset y_ = Offset::Zero();  // physical state at the last point looked at
   Quad q_ = Quad::Zero(), p_ = Quad::Zero();

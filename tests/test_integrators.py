@@ -164,7 +164,7 @@ def test_linear_phase_is_exact_whatever_the_tolerance():
         w, th, stats = run("auto", rtol, t)
         assert np.abs(w - w_ex).max() <= 1e-11 * np.abs(w_ex).max(), rtol
         assert np.abs(th - th_ex).max() <= 1e-11 * np.abs(th_ex).max(), rtol
-        assert stats["exact_steps"] == stats["steps"] > 0 and stats["rhs_evals"] == 0
+        assert stats["exponential_steps"] == stats["steps"] > 0 and stats["rhs_evals"] == 0
         assert stats["exponentials"] == 1  # one step length on the uniform grid
 
 
@@ -214,14 +214,48 @@ def test_exact_band_phase_agrees_with_imex_at_a_tight_tolerance():
         assert np.abs(a["events"][:, 0] - ref["events"][:, 0]).max() <= 1e-12
         energy = np.abs(a["output"][:, 31:33] - ref["output"][:, 31:33]).max()
         assert energy <= 1e-7 * ref["output"][-1, 31], energy
-        assert a["stats"]["exact_steps"] == a["stats"]["steps"]
+        assert a["stats"]["exponential_steps"] == a["stats"]["steps"]
 
 
-def test_auto_solves_the_capped_phases_exactly():
-    # paper engagement: Verner while slipping under the load, exact from the cap (4.76 s) on
-    r = cj.simulate(cj.paper_parameters("B"))
+def test_auto_solves_the_paper_engagement_with_the_exponential_integrator():
+    # slip under the load: the linear part exact, the friction torque collocated as a quartic
+    # in each step (Newton on its node values); from the cap (4.76 s) on, exact. Measured
+    # against Verner at rtol 1e-12: speeds 5.2e-8 rad/s, twists 3.4e-10 rad, lock-up 2.1e-11 s
+    # (Verner at the default rtol: 1.8e-4 rad/s, 1.1e-7 rad, 1.7e-10 s)
+    p = cj.paper_parameters("B")
+    r = cj.simulate(p)
+    ref = cj.simulate(p.replace(**{"solver.rtol": 1e-12, "solver.atol": 1e-14,
+                                   "solver.method": "erk"}))
     s = r.stats
-    assert 0 < s.exact_steps < s.steps and s.exact_steps + s.explicit_steps == s.steps
-    assert s.exponentials >= 4  # one per phase at least: cap, band, two damper stages
-    imex = cj.simulate(cj.paper_parameters("B").replace(**{"solver.method": "imex"}))
-    assert imex.stats.exact_steps == 0
+    assert s.exponential_steps == s.steps > 0 and s.explicit_steps == 0 and s.rhs_evals == 0
+    assert s.exponentials >= 6  # a propagator per phase and step length at least
+    assert np.abs(r.data[:, 1:8] - ref.data[:, 1:8]).max() <= 1e-6
+    assert np.abs(r.data[:, 15:20] - ref.data[:, 15:20]).max() <= 1e-8
+    assert abs(r.lockup_time - ref.lockup_time) <= 1e-9
+    assert [e.kind for e in r.events] == [e.kind for e in ref.events]
+    imex = cj.simulate(p.replace(**{"solver.method": "imex"}))
+    assert imex.stats.exponential_steps == 0
+
+
+def test_collocated_slip_follows_a_tight_reference_on_randomised_engagements():
+    # clamp load, torque cap, flywheel speed, shaft stiffness and lining varied as in the
+    # benchmark's batch (benchmarks/run.py, make_samples)
+    rng = np.random.default_rng(11)
+    base = cj.paper_parameters("B")
+    coeffs = np.array(base.lining.coefficients)
+    for _ in range(6):
+        p = base.replace(**{
+            "clutch.max_clamp_load": base.clutch.max_clamp_load * rng.uniform(0.85, 1.15),
+            "engine.torque_cap": base.engine.torque_cap * rng.uniform(0.9, 1.1),
+            "initial.flywheel_speed": base.initial.flywheel_speed * rng.uniform(0.9, 1.1),
+            "compliances.propeller_shaft.stiffness":
+                base.compliances.propeller_shaft.stiffness * rng.uniform(0.8, 1.2),
+            "lining": cj.FrictionMaterial(name="B varied", source="test",
+                                          coefficients=tuple(coeffs * rng.uniform(0.95, 1.05, coeffs.size)))})
+        r = cj.simulate(p)
+        ref = cj.simulate(p.replace(**{"solver.rtol": 1e-11, "solver.atol": 1e-13,
+                                       "solver.method": "erk"}))
+        assert np.abs(r.data[:, 1:8] - ref.data[:, 1:8]).max() <= 1e-5
+        assert abs(r.lockup_time - ref.lockup_time) <= 1e-8
+        assert r.metrics["judder_frequency_hz"] == pytest.approx(
+            ref.metrics["judder_frequency_hz"], abs=1e-5)

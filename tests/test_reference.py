@@ -146,14 +146,15 @@ def test_error_bounds_catch_wrong_terms(name):
 
 
 def test_convergence_with_rtol():
-    # the native error against the tight reference falls as rtol falls, roughly in
-    # proportion (default method: measured speed errors / rtol 15, 6.8, 2.7 and twist errors
-    # / rtol 43, 20, 7.7 for rtol 1e-4, 1e-6, 1e-8, atol = 1e-4 rtol)
+    # Verner's error against the tight reference falls as rtol falls, roughly in proportion
+    # (measured speed errors / rtol 15, 6.8, 2.7 and twist errors / rtol 43, 20, 7.7 for
+    # rtol 1e-4, 1e-6, 1e-8, atol = 1e-4 rtol, when it was the default)
     ref = reference("A")
     levels = [1e-4, 1e-6, 1e-8]
+    params = ref.params.replace(**{"solver.method": "erk"})
     e_w, e_th = [], []
     for rtol in levels:
-        ew, eth, _ = errors(cj.simulate(ref.params, rtol=rtol, atol=1e-4 * rtol), ref)
+        ew, eth, _ = errors(cj.simulate(params, rtol=rtol, atol=1e-4 * rtol), ref)
         assert ew <= C_SPEED and np.all(eth <= C_TWIST), (rtol, ew, eth)
         e_w.append(ew * rtol)
         e_th.append(eth.max() * rtol)
@@ -161,6 +162,17 @@ def test_convergence_with_rtol():
         ratios = np.array(e) / np.array(levels)
         assert all(e[i + 1] < e[i] / 10 for i in range(len(e) - 1)), e  # monotone, >= 10x
         assert ratios.max() / ratios.min() < 10, ratios  # error ~ rtol within a factor 10
+
+
+def test_default_method_is_accurate_whatever_the_tolerance():
+    # the exponential integrator carries the linear part exactly and its steps are set by the
+    # output rows and the switch checks, not by rtol: measured speed errors 5.2e-10, 5.2e-10,
+    # 7.2e-10 and twist errors 6.5e-10, 6.5e-10, 7.1e-10 (x scale) for rtol 1e-4, 1e-6, 1e-8,
+    # the reference's own level; Verner's at rtol 1e-4 are 2.5e-4 and 7.0e-4
+    ref = reference("A")
+    for rtol in (1e-4, 1e-6, 1e-8):
+        ew, eth, _ = errors(cj.simulate(ref.params, rtol=rtol, atol=1e-4 * rtol), ref)
+        assert ew * rtol <= 1e-8 and eth.max() * rtol <= 1e-8, (rtol, ew * rtol, eth.max() * rtol)
 
 
 def test_reference_is_method_and_start_independent():

@@ -63,10 +63,10 @@ def test_step_budget_failure_raises_with_partial_result():
     assert np.isfinite(part.data).all()
 
 
-def test_step_budget_runs_out_in_an_exact_linear_phase():
-    # the paper engagement takes ~730 Runge-Kutta steps to the cap at 4.76 s, then exact ones
-    p = cj.paper_parameters("B").replace(**{"solver.max_steps": 800})
-    with pytest.raises(IntegrationError, match="exact linear phase") as err:
+def test_step_budget_runs_out_in_the_exponential_integrator():
+    # the paper engagement takes ~540 exponential steps to the cap at 4.76 s, ~780 in all
+    p = cj.paper_parameters("B").replace(**{"solver.max_steps": 700})
+    with pytest.raises(IntegrationError, match="exponential integrator") as err:
         cj.simulate(p)
     assert err.value.flag == "ARK_TOO_MUCH_WORK" and 4.76 < err.value.t_reached < 5.0
     assert np.isfinite(err.value.partial.data).all()

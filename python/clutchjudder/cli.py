@@ -184,7 +184,7 @@ def _print_summary(result, wall_s: float, out) -> None:
     print(f"solver ({method}, rtol {p.solver.rtol:g}, atol {p.solver.atol:g})", file=out)
     solver = [("steps", f"{s.steps:d}"),
               ("of them Runge-Kutta", f"{s.explicit_steps:d}"),
-              ("of them exact (linear phases)", f"{s.exact_steps:d}"),
+              ("of them exponential", f"{s.exponential_steps:d}"),
               ("RHS evaluations", f"{s.rhs_evals:d}"),
               ("Jacobian evaluations", f"{s.jacobian_evals:d}"),
               ("error-test failures", f"{s.error_test_failures:d}"),

@@ -49,7 +49,7 @@ class SolverStats:
     restarts: int
     last_step: float
     explicit_steps: int = 0  # of the steps, those of the Runge-Kutta methods (explicit or IMEX)
-    exact_steps: int = 0  # of the steps, those of linear phases solved exactly (matrix exponential)
+    exponential_steps: int = 0  # of the steps, the exponential integrator's (linear part exact)
     exponentials: int = 0  # matrix exponentials computed for those phases
 
 
