@@ -95,7 +95,9 @@ def native_simulate(params, rtol, atol) -> Solve:
                   "root_function_evals": s.root_function_evals, "restarts": s.restarts,
                   "events": len(r.events),
                   **({"explicit_steps": s.explicit_steps} if hasattr(s, "explicit_steps")
-                     else {})})
+                     else {}),
+                  **({"exponential_steps": s.exponential_steps}
+                     if hasattr(s, "exponential_steps") else {})})
 
 
 _COL = {name: i for i, name in enumerate(_core.COLUMNS)}

@@ -184,10 +184,12 @@ def build_methods(status: dict) -> list[Method]:
     nm_ = _peers.native_methods()
     default = cj.paper_parameters(LINING).solver
     dmeth = getattr(default, "method", None)
-    notes = {"auto": "native fixed-size Runge-Kutta: explicit Verner 8(7) while slipping, "
-                     "IMEX ARK5(4) (band coupling implicit) in the stiff Karnopp band",
+    notes = {"auto": "native exponential integrator: the linear part exact (matrix "
+                     "exponential), the friction torque collocated while slipping under the "
+                     "load, exact phases when capped or locked",
              "bdf": "CVODES BDF everywhere, analytic Jacobian",
-             "erk": "native fixed-size explicit Verner 8(7) everywhere"}
+             "erk": "native fixed-size explicit Verner 8(7) everywhere",
+             "imex": "Verner 8(7) while slipping, IMEX ARK5(4) (band coupling implicit) in the band"}
     m = [Method("native", f"clutchjudder.simulate{f' ({dmeth}, default)' if dmeth else ''}",
                 "native", _peers.native_simulate_runner(),
                 note=(notes.get(dmeth, "C++ CVODE BDF, analytic Jacobian")
@@ -558,7 +560,7 @@ def where_time_goes(params, quick: bool) -> dict:
            "stats": {k: getattr(s, k) for k in s.__dataclass_fields__},
            "events_by_kind": kinds,
            "time_per_step_us": core_best / s.steps * 1e6,
-           "time_per_rhs_eval_us": core_best / s.rhs_evals * 1e6,
+           "time_per_rhs_eval_us": core_best / s.rhs_evals * 1e6 if s.rhs_evals else None,
            "rhs_evals_per_step": s.rhs_evals / s.steps,
            "steps_per_jacobian": s.steps / max(s.jacobian_evals, 1),
            "steps_per_linear_setup": s.steps / max(s.linear_setups, 1),
@@ -571,6 +573,7 @@ def where_time_goes(params, quick: bool) -> dict:
         st = rr.stats
         by_method.append({"method": meth, "time_best_s": best, "steps": st.steps,
                           "explicit_steps": getattr(st, "explicit_steps", None),
+                          "exponential_steps": getattr(st, "exponential_steps", None),
                           "rhs_evals": st.rhs_evals, "jacobian_evals": st.jacobian_evals,
                           "error_test_failures": st.error_test_failures,
                           "time_per_step_us": best / st.steps * 1e6})
@@ -586,6 +589,7 @@ def where_time_goes(params, quick: bool) -> dict:
                                     " s)",
                           "time_best_s": best, "steps": st.steps,
                           "explicit_steps": getattr(st, "explicit_steps", None),
+                          "exponential_steps": getattr(st, "exponential_steps", None),
                           "rhs_evals": st.rhs_evals, "jacobian_evals": st.jacobian_evals,
                           "error_test_failures": st.error_test_failures,
                           "time_per_step_us": best / st.steps * 1e6})
@@ -775,6 +779,9 @@ def markdown(report: dict) -> str:
             ("steps", s["steps"]),
             *([("of which explicit Runge-Kutta steps", s["explicit_steps"])]
               if "explicit_steps" in s else []),
+            *([("of which exponential steps", s["exponential_steps"]),
+               ("matrix exponentials", s["exponentials"])]
+              if "exponential_steps" in s else []),
             ("RHS evaluations", s["rhs_evals"]),
             ("Jacobian evaluations", s["jacobian_evals"]), ("linear setups", s["linear_setups"]),
             ("nonlinear iterations", s["nonlinear_iterations"]),
@@ -784,7 +791,7 @@ def markdown(report: dict) -> str:
             ("restarts", s["restarts"]),
             ("events", ", ".join(f"{k} {v}" for k, v in w["events_by_kind"].items())),
             ("time per step [us]", f"{w['time_per_step_us']:.3f}"),
-            ("core time / RHS evaluations [us]", f"{w['time_per_rhs_eval_us']:.3f}"),
+            ("core time / RHS evaluations [us]", fmt(w["time_per_rhs_eval_us"], ".3f")),
             ("RHS evaluations per step", f"{w['rhs_evals_per_step']:.3f}"),
             ("steps per Jacobian", f"{w['steps_per_jacobian']:.1f}"),
             ("one numba RHS evaluation, for scale [ns]", fmt(w.get("numba_rhs_eval_ns"), ".0f")),
@@ -795,12 +802,13 @@ def markdown(report: dict) -> str:
     L.append("")
     if w.get("by_method"):
         L.append("By native method (solver.method), same engagement and tolerances:\n")
-        L.append("| method | best [ms] | steps | explicit steps | RHS evals | Jacobians | "
-                 "error-test failures | us/step |")
-        L.append("|---|---|---|---|---|---|---|---|")
+        L.append("| method | best [ms] | steps | explicit steps | exponential steps | "
+                 "RHS evals | Jacobians | error-test failures | us/step |")
+        L.append("|---|---|---|---|---|---|---|---|---|")
         for b in w["by_method"]:
             L.append(f"| {b['method']} | {b['time_best_s'] * 1e3:.2f} | {b['steps']} | "
                      f"{b['explicit_steps'] if b['explicit_steps'] is not None else '-'} | "
+                     f"{fmt(b.get('exponential_steps'), 'd')} | "
                      f"{b['rhs_evals']} | {b['jacobian_evals']} | {b['error_test_failures']} | "
                      f"{b['time_per_step_us']:.2f} |")
         L.append("")

@@ -263,6 +263,16 @@ class BdfStepper final : public Stepper {
   int n_roots_ = -1;
 };
 
+// Our integrators' returns as the driver reads them (CVODE's; failures keep ARKODE's numbers).
+int driver_flag(int rk_flag) {
+  switch (rk_flag) {
+    case RkSuccess: return CV_SUCCESS;
+    case RkStopReached: return CV_TSTOP_RETURN;
+    case RkRootFound: return CV_ROOT_RETURN;
+    default: return rk_flag;
+  }
+}
+
 // The model as the explicit integrator sees it: the 14 states and the two dissipated
 // energies, integrated together.
 using ErkState = Eigen::Matrix<double, kStates + 2, 1>;
@@ -338,13 +348,7 @@ class ErkStepper final : public Stepper {
     return rk_.restart(t, v);
   }
   int advance(double tout, double tstop, long budget, double& t_ret) override {
-    const int flag = rk_.advance(tout, tstop, std::max(1L, budget), t_ret);
-    switch (flag) {
-      case RkSuccess: return CV_SUCCESS;
-      case RkStopReached: return CV_TSTOP_RETURN;
-      case RkRootFound: return CV_ROOT_RETURN;
-      default: return flag;  // ARKODE's numbering
-    }
+    return driver_flag(rk_.advance(tout, tstop, std::max(1L, budget), t_ret));
   }
   void read(double* y, double* q) override {
     const ErkState& v = rk_.read();
@@ -461,13 +465,7 @@ class ExponentialStepper final : public Stepper {
     return phase_.restart(t, y, q);
   }
   int advance(double tout, double tstop, long budget, double& t_ret) override {
-    const int flag = phase_.advance(tout, tstop, std::max(1L, budget), t_ret);
-    switch (flag) {
-      case RkSuccess: return CV_SUCCESS;
-      case RkStopReached: return CV_TSTOP_RETURN;
-      case RkRootFound: return CV_ROOT_RETURN;
-      default: return flag;  // ARKODE's numbering
-    }
+    return driver_flag(phase_.advance(tout, tstop, std::max(1L, budget), t_ret));
   }
   void read(double* y, double* q) override { phase_.read(y, q); }
   void root_info(int* info) override { std::copy_n(phase_.root_info().begin(), n_roots_, info); }

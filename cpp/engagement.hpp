@@ -1,7 +1,8 @@
-// One clutch engagement, integrated by our fixed-size Runge-Kutta methods (explicit Verner
-// 8(7); IMEX ARK5(4) in a stiff Karnopp band) or by CVODES BDF with the analytic Jacobian,
-// with the model's switching surfaces located as roots and the integrator restarted at each
-// one, so no step straddles a kink (MODEL.md 6).
+// One clutch engagement, integrated by the exponential integrator (linear_phase.hpp: the
+// linear part exact, the friction torque collocated while slipping under the load), by our
+// fixed-size Runge-Kutta methods (explicit Verner 8(7); IMEX ARK5(4) in a stiff Karnopp band)
+// or by CVODES BDF with the analytic Jacobian, with the model's switching surfaces located as
+// roots and the integrator restarted at each one, so no step straddles a kink (MODEL.md 6).
 //
 // An Engagement owns its SUNDIALS objects (RAII) and can be run again and again
 // with other parameters: one instance per thread, reused between samples.

@@ -1,21 +1,25 @@
-// The exact solution of a phase in which the equations of motion are linear with constant
-// coefficients, y' = A y + b: the driveline in a capped Karnopp band, capped slip, the stuck
-// disc, or before cushion contact (MODEL.md 6; the springs are piecewise linear and every
-// break is a switch, so between switches nothing else is nonlinear).
+// The exponential integrator: the phases between two switches, where the driveline is linear
+// (MODEL.md 6; the springs are piecewise linear and every break is a switch).
 //
-// With z = (y, 1) the phase is z' = G z and z(t + h) = exp(G h) z(t). The propagator is
-// computed once per step length (Taylor of degree 15 on G h / 2^s, then s squarings, which
-// also give the propagators of h/2, h/4, ... h/2^s), so a step costs one matrix-vector
-// product, however fast the undamped modes oscillate or however stiff the band is. The
-// Runge-Kutta methods follow the 449 Hz hub-gearbox mode to their tolerance; here it is
-// carried exactly, and the error does not depend on rtol.
+// Linear phases, y' = A y + b (a capped Karnopp band, capped slip, the stuck disc, before
+// cushion contact): with z = (y, 1), z' = G z and z(t + h) = exp(G h) z(t), exactly.
+// Slip under the load, y' = A y + b + d m(t, w) with m the friction torque (Eqs. 6-8) and w the
+// slip: z is augmented with a quartic u_0(tau) for m over the step (u_k' = u_{k+1}), so exp(G h)
+// still carries everything exactly except that quartic, which is collocated: m(t, w) is met
+// at the four quarter points (chord Newton on the four node values; with the one at the
+// step's start, Boole's nodes).
+//
+// The propagator is computed once per step length (Taylor of degree 15 on G h / 2^s, then s
+// squarings, which also give the propagators of h/2, h/4, ... h/2^s), so a step costs a few
+// matrix-vector products, however fast the undamped modes oscillate or however stiff the band
+// is. The Runge-Kutta methods follow the 449 Hz hub-gearbox mode to their tolerance; here it
+// is carried exactly.
 //
 // What still needs a step length: switching functions are checked at every quarter step
-// (h <= 2 / omega_fast, so 12.5 quarter points per period of the fastest mode), and the
-// dissipated energies, quadratic in y, are integrated by Boole's rule on the quarter points
-// (error ~ 8/945 (2 omega h / 4)^6 of the oscillating part of the power, bounded in time; the
-// fast transient of a stiff band just entered is not resolved: 3e-8 of the clutch energy in
-// the paper's engagement).
+// (h <= kStepPhase / omega_fast: a radian of the fastest mode per quarter), and the dissipated
+// energies are integrated by Boole's rule on the quarter points (error ~ 8/945 (2 omega h /
+// 4)^6 of the oscillating part of the power, bounded in time; the fast transient of a stiff
+// band just entered is not resolved: 3e-8 of the clutch energy in the paper's engagement).
 #pragma once
 
 #include <Eigen/Core>
@@ -231,9 +235,9 @@ class LinearPhase {
 
  private:
   static constexpr int kMaxLevels = 40;
-  // Phase of the fastest mode over one step [rad]: switches are looked for every 0.5 rad (12.5
+  // Phase of the fastest mode over one step [rad]: switches are looked for every radian (6
   // points per period; Verner 8(7) looks every ~2 rad, at its step ends). Paper engagement,
-  // lining B: 719 / 478 / 240 steps for 1 / 2 / 4 rad, the solution unchanged.
+  // lining B, linear phases: 719 / 478 / 240 steps for 1 / 2 / 4 rad, the solution unchanged.
   static constexpr double kStepPhase = 4.0;
   static constexpr double kTaylorNorm = 0.5;  // ||G h / 2^s||_1 at which the series is taken
 

@@ -91,20 +91,27 @@ def test_output_between_steps_is_as_accurate_as_the_steps():
     assert e.max() <= 30 * e[-1] and e[-1] <= 10 * 1e-7, (e.max(), e[-1])
 
 
-def test_energy_of_the_free_chain_is_conserved():
-    # no clamp load and no damping: kinetic + spring energy is a constant of the motion
-    t = np.linspace(0.0, T_END, 2001)
-    w, th, _ = run("erk", 1e-9, t)
+def free_chain_energy(w: np.ndarray, th: np.ndarray) -> np.ndarray:
+    """Kinetic + spring energy of the unloaded chain [J] (first damper stage)."""
     p = PAPER
     J = np.array([p.inertias.disc, p.inertias.hub, p.inertias.gearbox, p.inertias.differential,
                   p.inertias.wheels, p.inertias.vehicle])
     k = np.array([p.damper.stiffness_drive_1, p.compliances.input_shaft.stiffness,
                   p.compliances.propeller_shaft.stiffness, p.compliances.half_shafts.stiffness,
                   p.compliances.tyres.stiffness])
-    energy = 0.5 * (w**2 @ J) + 0.5 * (th**2 @ k)
-    e0 = 0.5 * k[1] * TWIST0**2
+    return 0.5 * (w**2 @ J) + 0.5 * (th**2 @ k)
+
+
+# measured: erk at rtol 1e-9 within 1e-6; the exact linear phase (auto) 2.5e-13 at rtol 1e-6
+@pytest.mark.parametrize(("method", "rtol", "bound"), [("erk", 1e-9, 1e-6), ("auto", 1e-6, 1e-11)])
+def test_energy_of_the_free_chain_is_conserved(method, rtol, bound):
+    # no clamp load and no damping: kinetic + spring energy is a constant of the motion
+    t = np.linspace(0.0, T_END, 2001)
+    w, th, _ = run(method, rtol, t)
+    energy = free_chain_energy(w, th)
+    e0 = 0.5 * PAPER.compliances.input_shaft.stiffness * TWIST0**2
     assert energy[0] == pytest.approx(e0, rel=1e-12)
-    assert np.abs(energy - e0).max() <= 1e-6 * e0
+    assert np.abs(energy - e0).max() <= bound * e0
 
 
 def test_step_size_is_set_by_the_fastest_mode():
@@ -166,21 +173,6 @@ def test_linear_phase_is_exact_whatever_the_tolerance():
         assert np.abs(th - th_ex).max() <= 1e-11 * np.abs(th_ex).max(), rtol
         assert stats["exponential_steps"] == stats["steps"] > 0 and stats["rhs_evals"] == 0
         assert stats["exponentials"] == 1  # one step length on the uniform grid
-
-
-def test_linear_phase_conserves_the_energy_of_the_free_chain():
-    # measured 2.5e-13 relative at rtol 1e-6 (erk at rtol 1e-9 is held to 1e-6 above)
-    t = np.linspace(0.0, T_END, 2001)
-    w, th, _ = run("auto", 1e-6, t)
-    p = PAPER
-    J = np.array([p.inertias.disc, p.inertias.hub, p.inertias.gearbox, p.inertias.differential,
-                  p.inertias.wheels, p.inertias.vehicle])
-    k = np.array([p.damper.stiffness_drive_1, p.compliances.input_shaft.stiffness,
-                  p.compliances.propeller_shaft.stiffness, p.compliances.half_shafts.stiffness,
-                  p.compliances.tyres.stiffness])
-    energy = 0.5 * (w**2 @ J) + 0.5 * (th**2 @ k)
-    e0 = 0.5 * k[1] * TWIST0**2
-    assert np.abs(energy - e0).max() <= 1e-11 * e0
 
 
 def test_exact_band_phase_agrees_with_imex_at_a_tight_tolerance():

@@ -1,7 +1,9 @@
 """clutchjudder: clutch take-up judder simulation after Centea, Rahnejat & Menday (2001).
 
-The 7-DOF torsional driveline model of the paper, integrated by a C++ core (fixed-size
-Runge-Kutta with ARKODE's tables, or SUNDIALS CVODES BDF). Start with ``simulate(paper_parameters("B"))``.
+The 7-DOF torsional driveline model of the paper, integrated by a C++ core (an exponential
+integrator with the linear part exact and the friction torque collocated; fixed-size
+Runge-Kutta with ARKODE's tables, or SUNDIALS CVODES BDF, on request). Start with
+``simulate(paper_parameters("B"))``.
 """
 
 from __future__ import annotations

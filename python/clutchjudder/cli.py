@@ -178,7 +178,7 @@ def _print_summary(result, wall_s: float, out) -> None:
     for line in _table(_metric_rows(result.metrics), "<><"):
         print(line, file=out)
     print(file=out)
-    method = {"auto": "exact in linear phases, else Verner 8(7), IMEX ARK5(4) in a stiff band",
+    method = {"auto": "exponential: linear part exact, friction collocated",
               "imex": "Verner 8(7) while slipping, IMEX ARK5(4) in the Karnopp band",
               "bdf": "CVODES BDF", "erk": "Verner 8(7)"}[p.solver.method]
     print(f"solver ({method}, rtol {p.solver.rtol:g}, atol {p.solver.atol:g})", file=out)

@@ -323,10 +323,11 @@ class SolverOptions(_Group):
     max_step: float = quantity(0.0, "s", "assumed", "largest step (0: unlimited)", "nonnegative")
     method: str = field(default="auto", metadata={
         "unit": "-", "source": "measured (benchmarks/bench_simulate.py)",
-        "doc": "'auto': the exact solution (matrix exponential) of every phase that is "
-               "linear with constant coefficients (friction capped at M_e, disc stuck, before "
-               "contact, band after the release), else explicit Verner 8(7), and IMEX "
-               "ARK5(4) (the band coupling implicit) in a stiff band; 'imex': Verner, IMEX in "
+        "doc": "'auto': the exponential integrator: the linear part exact (matrix "
+               "exponential), the friction torque collocated while slipping under the load, "
+               "exact in every linear phase (friction capped at M_e, disc stuck, before "
+               "contact, band after the release); in an uncapped band before the release "
+               "Verner 8(7), or IMEX ARK5(4) if the band is stiff; 'imex': Verner, IMEX in "
                "every band; 'erk': Verner everywhere (slow in a narrow band: the band is "
                "stiff); 'bdf': CVODES BDF everywhere"})
     max_order: float = quantity(5, "-", "CVODE default", "largest BDF order, 1 to 5", "positive")
