@@ -94,6 +94,7 @@ class LinearPhase {
     counters_ = RkCounters{};
     exponentials_ = 0;
     continued_ = false;
+    halvings_ = 0;
     for (auto& l : ladders_) l.h = 0.0;  // propagators of the last phase
     Matrix A;
     Offset b;
@@ -147,7 +148,9 @@ class LinearPhase {
       return RkSuccess;
     }
     long left = std::max(1L, static_cast<long>(std::ceil((t_end - t_) / h_max_ * (1.0 - 1e-12))));
+    left <<= halvings_;  // forced: start where the last interval ended up
     double h = (t_end - t_) / static_cast<double>(left);
+    double worst = 0.0;  // forced: largest error estimate accepted in this interval
     const Ladder* lad = ladder_for(h);
     if (!lad) {
       t_ret = t_;
@@ -165,11 +168,13 @@ class LinearPhase {
       const double t0 = t_;
       zq[0] = z_;
       if constexpr (kForced) {
-        if (!collocate(*lad, h, t0, zq[0])) {
+        const double err = collocate(*lad, h, t0, zq[0]);
+        if (!(err <= 1.0)) {
           // halve the steps to t_end: the tiling stays exact, and the ladder is cached
           ++counters_.error_test_fails;
           h *= 0.5;
           left *= 2;
+          if (halvings_ < kMaxHalvings) ++halvings_;
           lad = h > 16.0 * std::numeric_limits<double>::epsilon() * std::fabs(t0) ? ladder_for(h) : nullptr;
           if (!lad) {
             t_ret = t_;
@@ -177,6 +182,7 @@ class LinearPhase {
           }
           continue;
         }
+        worst = std::max(worst, err);
       }
       // Quarter points from the step's start (z1 = E/4 z0, z2 = E/2 z0, z3 = E/4 z2, z4 = E z0):
       // the solution is carried by one product per step, so the rounding of the propagator, the
@@ -218,6 +224,8 @@ class LinearPhase {
       counters_.last_step = h;
       --left;
     }
+    // The estimate scales as h^5: with 1/32 of the tolerance, twice the step would pass.
+    if (kForced && halvings_ > 0 && worst * 32.0 < 1.0) --halvings_;
     t_ret = t_;
     return t_end >= t_stop ? RkStopReached : RkSuccess;
   }
@@ -235,6 +243,8 @@ class LinearPhase {
 
  private:
   static constexpr int kMaxLevels = 40;
+  static constexpr int kMaxHalvings = 20;
+  static constexpr double kFailed = std::numeric_limits<double>::infinity();
   // Phase of the fastest mode over one step [rad]: switches are looked for every radian (6
   // points per period; Verner 8(7) looks every ~2 rad, at its step ends). Paper engagement,
   // lining B, linear phases: 719 / 478 / 240 steps for 1 / 2 / 4 rad, the solution unchanged.
@@ -325,9 +335,10 @@ class LinearPhase {
 
   // Forced phase: the quartic u_0(tau) = m through m(t0, w(t0)) and the quarter points, where
   // m = F(t, w) is met at each (collocation; Newton on the four node values), written into z's
-  // u-slots. The linear part is exact, so the step is limited by m(t) alone; false when Newton
-  // fails or the quartic term's share of y(t0 + h) exceeds the tolerance (halve the step).
-  bool collocate(const Ladder& lad, double h, double t0, Vec& z) {
+  // u-slots. The linear part is exact, so the step is limited by m(t) alone. Returns the
+  // quartic term's share of y(t0 + h) in the error norm (above 1: halve the step), or
+  // kFailed when Newton does not converge.
+  double collocate(const Ladder& lad, double h, double t0, Vec& z) {
     z.template segment<NU>(N + 1).setZero();
     std::array<double, NU> load;
     for (int i = 0; i < NU; ++i) load[i] = sys_.load(i == NU - 1 ? t0 + h : t0 + 0.25 * i * h);
@@ -357,10 +368,10 @@ class LinearPhase {
       if (it == 0) J_inv = (Eigen::Matrix4d::Identity() - df.asDiagonal() * coupling).inverse();
       const Eigen::Vector4d delta = J_inv * (m - f);
       m -= delta;
-      if (!delta.allFinite()) return false;
+      if (!delta.allFinite()) return kFailed;
       converged = delta.cwiseAbs().maxCoeff() <= 1e-13 * (m.cwiseAbs().maxCoeff() + std::fabs(m0));
     }
-    if (!converged) return false;
+    if (!converged) return kFailed;
     Eigen::Matrix<double, NU, 1> nodes;
     nodes << m0, m;
     const Eigen::Matrix<double, NU, 1> u = lad.coefficients * nodes;
@@ -370,7 +381,7 @@ class LinearPhase {
     physical(z, y0);
     v = lad.levels[0].col(N + NU).template head<N>().cwiseProduct(scale_.template head<N>()) * u[NU - 1];
     const double err = std::sqrt((v.array() / (rtol_ * y0.array().abs() + atol_)).square().mean());
-    if (err > 1.0) return false;
+    if (!(err <= 1.0)) return err;
     // The quartic's value and derivatives at the step's end, for the next step's first guess.
     for (int k = 0; k < NU; ++k) {
       double sum = 0.0, term = 1.0;
@@ -381,7 +392,7 @@ class LinearPhase {
       last_forcing_[k] = sum;
     }
     continued_ = true;
-    return true;
+    return err;
   }
 
   // Keep c^T E = c^T for the invariant c (angular momentum): the rounding of each squaring
@@ -511,6 +522,7 @@ class LinearPhase {
   double rtol_ = 1e-6, atol_ = 1e-8;
   std::array<double, (NU > 0 ? NU : 1)> last_forcing_{};  // forced: u_k at the last step's end
   bool continued_ = false;                                 // ... and there was one
+  int halvings_ = 0;  // forced: of the row interval's step, where the last interval ended
   Vec z_ = Vec::Zero();        // balanced state
   Offset y_ = Offset::Zero();  // physical state at the last point looked at
   Quad q_ = Quad::Zero(), p_ = Quad::Zero();
