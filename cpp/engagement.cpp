@@ -1,6 +1,6 @@
 #include "engagement.hpp"
 
-#include "linear_phase.hpp"
+#include "exponential_phase.hpp"
 #include "runge_kutta.hpp"
 
 #include <arkode/arkode.h>
@@ -387,7 +387,7 @@ class ErkStepper final : public Stepper {
 // The model as the exponential integrator sees it: y' = A y + b in a linear phase
 // (linear_time_invariant()); y' = A y + b + d M_f(t, w) while slipping under the load, with
 // the friction torque M_f the scalar forcing (Eqs. 6-8) and the rest linear (MODEL.md 6).
-struct LinearSystem {
+struct ExponentialSystem {
   const UserData* u;
   bool forced = false;
   void linear_part(double t, Jacobian& A, State& b) const {
@@ -446,7 +446,7 @@ struct LinearSystem {
   mutable int next_load_ = 0;
 };
 
-// The exponential integrator (linear_phase.hpp): NU = 0, phases that are linear with
+// The exponential integrator (exponential_phase.hpp): NU = 0, phases that are linear with
 // constant coefficients, solved exactly; NU = 5, slip under the load, the linear part exact
 // and the friction torque collocated as a quartic in each step.
 template <int NU>
@@ -492,8 +492,8 @@ class ExponentialStepper final : public Stepper {
   }
 
  private:
-  LinearSystem sys_;
-  LinearPhase<kStates, 2, LinearSystem, kFixedRoots + kMaxDamperBreaks, NU> phase_;
+  ExponentialSystem sys_;
+  ExponentialPhase<kStates, 2, ExponentialSystem, kFixedRoots + kMaxDamperBreaks, NU> phase_;
   int n_roots_ = 0;
 };
 using ExactStepper = ExponentialStepper<0>;

@@ -1,4 +1,4 @@
-// One clutch engagement, integrated by the exponential integrator (linear_phase.hpp: the
+// One clutch engagement, integrated by the exponential integrator (exponential_phase.hpp: the
 // linear part exact, the friction torque collocated while slipping under the load), by our
 // fixed-size Runge-Kutta methods (explicit Verner 8(7); IMEX ARK5(4) in a stiff Karnopp band)
 // or by CVODES BDF with the analytic Jacobian, with the model's switching surfaces located as
@@ -60,7 +60,7 @@ struct SolverStats {
   long steps = 0, rhs_evals = 0, jac_evals = 0, lin_setups = 0, err_test_fails = 0;
   long nonlin_iters = 0, nonlin_conv_fails = 0, root_evals = 0, restarts = 0;
   long explicit_steps = 0;  // of steps, those taken by the explicit Runge-Kutta method
-  long exponential_steps = 0;  // of steps, the exponential integrator's (linear_phase.hpp):
+  long exponential_steps = 0;  // of steps, the exponential integrator's (exponential_phase.hpp):
                                // linear phases exact, slip with the friction collocated
   long exponentials = 0;       // matrix exponentials computed for them
   double last_step = 0.0;

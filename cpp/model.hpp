@@ -413,7 +413,7 @@ inline bool band_is_stiff(const ModelData& m) {
 }
 
 // Are the equations of motion linear with constant coefficients in this mode from t to the
-// next switch or stop (y' = A y + b, solved exactly by linear_phase.hpp)? The springs are
+// next switch or stop (y' = A y + b, solved exactly by exponential_phase.hpp)? The springs are
 // piecewise linear with a switch at every break; the friction torque is then
 //   stuck: the share J0 / (J0 + J1) of the damper torque;
 //   capped: M_e while slipping, (M_e / w0) w in the band (Eq. 7);

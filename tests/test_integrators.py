@@ -156,7 +156,7 @@ def test_imex_band_agrees_with_bdf_and_does_not_depend_on_the_band_stiffness(ban
     assert steps < 2000
 
 
-# ---- exact linear phases (cpp/linear_phase.hpp) -------------------------------------------
+# ---- exact linear phases (cpp/exponential_phase.hpp) -------------------------------------------
 # Before contact, in a capped slip or band, and with the disc stuck, the equations are linear
 # with constant coefficients, and solver.method "auto" solves them with the matrix exponential:
 # the error is round-off, whatever rtol.

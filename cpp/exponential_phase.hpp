@@ -44,7 +44,7 @@ namespace clutchjudder {
 //         double load(double t)                        what m depends on in time (F_n(t))
 //         void forcing(double load, double w, double& m, double& dm_dw)
 template <int N, int NQ, class System, int MaxRoots, int NU = 0>
-class LinearPhase {
+class ExponentialPhase {
  public:
   // z = (y, 1, u_0 .. u_{NU-1}), padded to a multiple of 4 for the vector units. With NU = 5
   // the phase is forced along d by a scalar m(t, w) (the friction torque of a slip under load):
@@ -59,7 +59,7 @@ class LinearPhase {
   using Offset = Eigen::Matrix<double, N, 1>;
   using Quad = Eigen::Matrix<double, NQ, 1>;
 
-  explicit LinearPhase(System& system) : sys_(system) {
+  explicit ExponentialPhase(System& system) : sys_(system) {
     for (auto& l : ladders_) l.levels.resize(kMaxLevels);
     if constexpr (kForced) {
       // m at tau_i = i h / 4 from b_k = h^k a_k: m_i = sum_k (i/4)^k / k! b_k.
