@@ -248,6 +248,8 @@ class ExponentialPhase {
   // Phase of the fastest mode over one step [rad]: switches are looked for every radian (6
   // points per period; Verner 8(7) looks every ~2 rad, at its step ends). Paper engagement,
   // lining B, linear phases: 719 / 478 / 240 steps for 1 / 2 / 4 rad, the solution unchanged.
+  // Sparser is wrong: at 2.8 rad a quarter (11.3 here), 47 of the benchmark's 10^4 randomised
+  // engagements lost a re-slip of under a millisecond (test_switch_checks_catch_a_short_reslip).
   static constexpr double kStepPhase = 4.0;
   static constexpr double kTaylorNorm = 0.5;  // ||G h / 2^s||_1 at which the series is taken
 

@@ -251,3 +251,33 @@ def test_collocated_slip_follows_a_tight_reference_on_randomised_engagements():
         assert abs(r.lockup_time - ref.lockup_time) <= 1e-8
         assert r.metrics["judder_frequency_hz"] == pytest.approx(
             ref.metrics["judder_frequency_hz"], abs=1e-5)
+
+
+def test_switch_checks_catch_a_short_reslip():
+    # One of the benchmark's randomised engagements (benchmarks/run.py make_samples, sample
+    # 1184) re-slips for 0.83 ms just before the release ends. The exponential integrator looks
+    # for switches every quarter step, a radian of the 449 Hz mode (0.35 ms); with 250 Hz rows
+    # and checks every 1 ms instead (2.8 rad) this re-slip was missed, and so were those of all
+    # 47 samples of 10^4 whose re-slip count then changed (12 checked against Verner, rtol 1e-10)
+    base = cj.paper_parameters("B")
+    coeffs = (-9.655702208577585e-05, 0.0035378664299680405, -0.021476014059556955,
+              0.41205497818952536)
+    p = base.replace(**{
+        "clutch.max_clamp_load": 6449.529093313839, "engine.torque_cap": 218.44808826959633,
+        "initial.flywheel_speed": 101.32318882764369, "inertias.vehicle": 0.7473436484183532,
+        "compliances.propeller_shaft.stiffness": 162.38750429742973,
+        "compliances.half_shafts.stiffness": 908.058960159734,
+        "compliances.tyres.stiffness": 2158.320980971294,
+        "damper.stiffness_drive_2": 931.9156945626767, "damper.stiffness_coast_2": 732.2425842053987,
+        "damper.stiffness_drive_1": 131.5993102516094, "damper.stiffness_coast_1": 131.5993102516094,
+        "lining": cj.FrictionMaterial(name="B randomised", coefficients=coeffs, source="benchmark"),
+        "solver.output_rate_hz": 250.0})
+    ref = cj.simulate(p.replace(**{"solver.method": "erk", "solver.rtol": 1e-10,
+                                   "solver.atol": 1e-12}))
+    r = cj.simulate(p)
+    kinds = [e.kind for e in r.events]
+    assert kinds == [e.kind for e in ref.events] and kinds.count("slip") == 1
+    slip = [e.t for e in r.events if e.kind == "slip"][0]
+    relock = [e.t for e in r.events if e.kind == "lock_up"][-1]
+    assert 4.99 < slip < relock < 5.0 and relock - slip < 1e-3
+    np.testing.assert_allclose([e.t for e in r.events], [e.t for e in ref.events], atol=1e-9)
