@@ -205,9 +205,7 @@ class ExponentialPhase {
         if (n_roots_ > 0) {
           sys_.roots(tq[i], y_.data(), g_new.data());
           ++counters_.root_evals;
-          bool any = false;
-          for (int r = 0; r < n_roots_; ++r) any = any || crossed(g_[r], g_new[r]);
-          if (any) {
+          if (any_crossed(g_, g_new)) {
             locate_root(*lad, i, zq, tq, pq, g_new);
             t_ret = t_;
             return RkRootFound;
@@ -382,7 +380,7 @@ class ExponentialPhase {
     Offset y0, v;
     physical(z, y0);
     v = lad.levels[0].col(N + NU).template head<N>().cwiseProduct(scale_.template head<N>()) * u[NU - 1];
-    const double err = std::sqrt((v.array() / (rtol_ * y0.array().abs() + atol_)).square().mean());
+    const double err = weighted_rms(v, y0, rtol_, atol_);
     if (!(err <= 1.0)) return err;
     // The quartic's value and derivatives at the step's end, for the next step's first guess.
     for (int k = 0; k < NU; ++k) {
@@ -432,22 +430,24 @@ class ExponentialPhase {
     return sum;
   }
 
+  // Did any switching function change sign from a to b?
+  bool any_crossed(const std::array<double, MaxRoots>& a, const std::array<double, MaxRoots>& b) const {
+    for (int r = 0; r < n_roots_; ++r)
+      if (crossed(a[r], b[r])) return true;
+    return false;
+  }
+
   // A switching function changed sign on quarter step i (from tq[i-1] to tq[i]). Bisect with
   // the ladder's finer propagators, then Illinois on the exact solution, and leave the state
   // at the first point past the earliest root.
   void locate_root(const Ladder& lad, int i, const std::array<Vec, 5>& zq,
-                   const std::array<double, 5>& tq, std::array<Quad, 5>& pq,
+                   const std::array<double, 5>& tq, const std::array<Quad, 5>& pq,
                    const std::array<double, MaxRoots>& g_hi_in) {
     const double h = 4.0 * (tq[1] - tq[0]);
     double t_lo = tq[i - 1], t_hi = tq[i];
     Vec z_lo = zq[i - 1], z_hi = zq[i];
     std::array<double, MaxRoots> g_lo = g_, g_hi = g_hi_in, g_mid{};
     Offset y;
-    auto any_crossed = [&](const std::array<double, MaxRoots>& a, const std::array<double, MaxRoots>& b) {
-      for (int r = 0; r < n_roots_; ++r)
-        if (crossed(a[r], b[r])) return true;
-      return false;
-    };
     for (int level = 3; level <= lad.s; ++level) {
       const Vec z_mid = lad.levels[level].lazyProduct(z_lo);
       const double t_mid = t_lo + std::ldexp(h, -level);

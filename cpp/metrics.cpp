@@ -19,16 +19,16 @@ double peak_to_peak(const std::vector<double>& x) {
   return *mm.second - *mm.first;
 }
 
-// |sum_k w_k x_k exp(-2 pi i f t_k)| on a uniform grid t_k = t0 + k dt, by a rotating phasor
-// (one complex multiply per sample instead of a sine and a cosine), in real arithmetic:
-// std::complex's operator* calls __muldc3 for its NaN checks.
-double amplitude(const std::vector<double>& wx, double dt, double f) {
+// Calls visit(k, p_re, p_im) with the phasor exp(-2 pi i f k dt) for every sample k, by
+// rotation (one complex multiply per sample instead of a sine and a cosine), in real
+// arithmetic: std::complex's operator* calls __muldc3 for its NaN checks.
+template <class Visit>
+void for_each_phasor(std::size_t n, double dt, double f, Visit&& visit) {
   const double phase = -2.0 * kPi * f * dt;
   const double step_re = std::cos(phase), step_im = std::sin(phase);
-  double p_re = 1.0, p_im = 0.0, s_re = 0.0, s_im = 0.0;
-  for (std::size_t k = 0; k < wx.size(); ++k) {
-    s_re += wx[k] * p_re;
-    s_im += wx[k] * p_im;
+  double p_re = 1.0, p_im = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    visit(k, p_re, p_im);
     const double re = p_re * step_re - p_im * step_im;
     p_im = p_re * step_im + p_im * step_re;
     p_re = re;
@@ -38,30 +38,28 @@ double amplitude(const std::vector<double>& wx, double dt, double f) {
       p_im /= r;
     }
   }
+}
+
+// |sum_k w_k x_k exp(-2 pi i f t_k)| on a uniform grid t_k = t0 + k dt.
+double amplitude(const std::vector<double>& wx, double dt, double f) {
+  double s_re = 0.0, s_im = 0.0;
+  for_each_phasor(wx.size(), dt, f, [&](std::size_t k, double p_re, double p_im) {
+    s_re += wx[k] * p_re;
+    s_im += wx[k] * p_im;
+  });
   return std::hypot(s_re, s_im);
 }
 
-// A(f) = |S(f)|^2 for S(f) = sum_k w_k x_k exp(-2 pi i f k dt), with dA/df and d2A/df2, in one
-// pass (the phasor of amplitude() weighted by 1, k and k^2): what Newton's method needs.
+// A(f) = |S(f)|^2 for S(f) = sum_k w_k x_k exp(-2 pi i f k dt): dA/df and d2A/df2 in one pass
+// (the phasor weighted by 1, k and k^2), what Newton's method needs.
 void power_derivatives(const std::vector<double>& wx, double dt, double f, double& dA, double& d2A) {
-  const double phase = -2.0 * kPi * f * dt;
-  const double step_re = std::cos(phase), step_im = std::sin(phase);
-  double p_re = 1.0, p_im = 0.0;
   double ar = 0, ai = 0, br = 0, bi = 0, cr = 0, ci = 0;
-  for (std::size_t k = 0; k < wx.size(); ++k) {
+  for_each_phasor(wx.size(), dt, f, [&](std::size_t k, double p_re, double p_im) {
     const double kk = static_cast<double>(k), v_re = wx[k] * p_re, v_im = wx[k] * p_im;
     ar += v_re; ai += v_im;
     br += kk * v_re; bi += kk * v_im;
     cr += kk * kk * v_re; ci += kk * kk * v_im;
-    const double re = p_re * step_re - p_im * step_im;
-    p_im = p_re * step_im + p_im * step_re;
-    p_re = re;
-    if ((k & 63) == 63) {
-      const double r = std::hypot(p_re, p_im);
-      p_re /= r;
-      p_im /= r;
-    }
-  }
+  });
   // S' = -i kappa b, S'' = -kappa^2 c with kappa = 2 pi dt.
   const double kappa = 2.0 * kPi * dt;
   dA = 2.0 * kappa * (ar * bi - ai * br);

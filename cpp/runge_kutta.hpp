@@ -22,6 +22,13 @@ namespace clutchjudder {
 
 constexpr int kMaxStages = 16;
 
+// Weighted RMS norm of an error estimate v at the state y, with CVODE/ARKODE weights
+// 1 / (rtol |y| + atol).
+template <class V>
+double weighted_rms(const V& v, const V& y, double rtol, double atol) {
+  return std::sqrt(((v.array() / (rtol * y.array().abs() + atol)).square()).mean());
+}
+
 struct Tableau {
   int stages = 0;
   int order = 0;           // q, of the propagated solution
@@ -152,10 +159,7 @@ class RungeKutta {
     return sys_.rhs(t, y, dy);
   }
 
-  // Weighted RMS norm with CVODE/ARKODE weights 1 / (rtol |y_n| + atol).
-  double norm(const Vec& v) const {
-    return std::sqrt(((v.array() / (rtol_ * y_.array().abs() + atol_)).square()).mean());
-  }
+  double norm(const Vec& v) const { return weighted_rms(v, y_, rtol_, atol_); }
 
   // Hairer, Norsett & Wanner, Solving ODEs I, II.4: h with the first term of the local error
   // near the tolerance, from one trial Euler step.
