@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Any
 
 from .errors import ParameterError
@@ -17,25 +18,52 @@ _CHECKS = {
 }
 
 
-def quantity(default: Any, unit: str, source: str, doc: str, check: str = "finite") -> Any:
-    """A dataclass field with its unit, source (paper table/equation or "assumed") and check."""
+def quantity(default: Any, unit: str, source: str, doc: str, check: str = "finite",
+             integer: bool = False, bounds: tuple[float, float] | None = None) -> Any:
+    """A dataclass field with its unit, source (paper table/equation or "assumed") and check.
+
+    ``integer``: the value must be integral (stored as int); ``bounds``: the closed range
+    (lo, hi) it must lie in, on top of ``check``.
+    """
     return dataclasses.field(
-        default=default, metadata={"unit": unit, "source": source, "doc": doc, "check": check}
+        default=default, metadata={"unit": unit, "source": source, "doc": doc, "check": check,
+                                   "integer": integer, "bounds": bounds}
     )
 
 
-def check_number(name: str, value: Any, check: str, unit: str = "") -> float:
-    """Return ``value`` as float or raise :class:`ParameterError` naming ``name``."""
+def is_number(value: Any) -> bool:
+    """True for a real number (int, float or NumPy's); False for bool, str and the rest.
+
+    Strings are not numbers here: a TOML ``"5"`` is a mistake to report, not to guess at,
+    and ``True`` for a float field is almost always a misplaced value.
+    """
+    t = type(value)
+    if t is float or t is int:  # the common case, without the slow ABC check
+        return True
+    return isinstance(value, numbers.Real) and t is not bool
+
+
+def check_number(name: str, value: Any, check: str, unit: str = "", integer: bool = False,
+                 bounds: tuple[float, float] | None = None) -> float | int:
+    """Return ``value`` as float (int if ``integer``) or raise :class:`ParameterError`."""
     predicate, allowed = _CHECKS[check]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise ParameterError(name, value, f"must be a number ({allowed})", unit) from None
+    if integer:
+        allowed = "must be an integer" + (f" from {int(bounds[0])} to {int(bounds[1])}" if bounds
+                                         else allowed.removeprefix("must be finite and"))
+    elif bounds:
+        allowed = f"{allowed} and in [{bounds[0]:g}, {bounds[1]:g}]"
+    if not is_number(value):
+        kind = "a string" if isinstance(value, str) else \
+            "a boolean" if isinstance(value, bool) else type(value).__name__
+        raise ParameterError(name, value, f"must be a number, not {kind} ({allowed})", unit)
     x = float(value)
     if not math.isfinite(x) or not predicate(x):
         raise ParameterError(name, value, allowed, unit)
-    return x
+    if integer and not x.is_integer():
+        raise ParameterError(name, value, allowed, unit)
+    if bounds and not bounds[0] <= x <= bounds[1]:
+        raise ParameterError(name, value, allowed, unit)
+    return int(x) if integer else x
 
 
 def validate_fields(obj: Any, prefix: str) -> None:
@@ -45,8 +73,10 @@ def validate_fields(obj: Any, prefix: str) -> None:
         if check is None:
             continue
         value = getattr(obj, f.name)
-        x = check_number(f"{prefix}.{f.name}", value, check, f.metadata.get("unit", ""))
-        if x != value or type(value) is not float:
+        integer = f.metadata.get("integer", False)
+        x = check_number(f"{prefix}.{f.name}", value, check, f.metadata.get("unit", ""),
+                         integer, f.metadata.get("bounds"))
+        if x != value or type(value) is not type(x):
             object.__setattr__(obj, f.name, x)
 
 

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import reprlib
 from typing import Any
+
+_SHORT = reprlib.Repr(maxlevel=4, maxtuple=12, maxlist=12, maxdict=8, maxstring=120,
+                      maxlong=40, maxother=120)
 
 
 class ParameterError(ValueError):
@@ -17,7 +21,9 @@ class ParameterError(ValueError):
         self.value = value
         self.allowed = allowed
         self.unit = unit
-        shown = f"{value!r} {unit}".strip() if unit else repr(value)
+        shown = _SHORT.repr(value)  # a long curve, a deep list or a file's text stays short
+        if unit and unit != "-":
+            shown += f" {unit}"
         super().__init__(f"{field} = {shown}: {allowed}")
 
 

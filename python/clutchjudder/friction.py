@@ -8,13 +8,16 @@ joined by a monotone cubic (PCHIP) and extended linearly beyond the last point.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from ._fields import is_number
 from .errors import ParameterError
+
+MAX_TABLE_POINTS = 10_000  # measured (v, mu) points of a table lining (PCHIP knots)
 
 # Table 4 of the paper (MODEL.md 3); A-const is Sec. 6's constant-mu material (c4 of A).
 PAPER_LININGS: dict[str, tuple[float, float, float, float]] = {
@@ -44,9 +47,14 @@ class FrictionMaterial:
 
     def __post_init__(self) -> None:
         prefix = "lining"
-        coeffs = tuple(float(c) for c in self.coefficients)
-        v = tuple(float(x) for x in self.table_speed)
-        mu = tuple(float(x) for x in self.table_mu)
+        for key in ("name", "source"):
+            text = getattr(self, key)
+            if not isinstance(text, str) or len(text) > 1000:
+                raise ParameterError(f"{prefix}.{key}", text,
+                                     "must be a string of at most 1000 characters")
+        coeffs = _numbers(f"{prefix}.coefficients", self.coefficients)
+        v = _numbers(f"{prefix}.table_speed", self.table_speed)
+        mu = _numbers(f"{prefix}.table_mu", self.table_mu)
         object.__setattr__(self, "coefficients", coeffs)
         object.__setattr__(self, "table_speed", v)
         object.__setattr__(self, "table_mu", mu)
@@ -86,7 +94,7 @@ class FrictionMaterial:
     @classmethod
     def paper(cls, lining: str) -> FrictionMaterial:
         """One of the paper's linings: "A", "A-const", "B", "C", "D" (Table 4)."""
-        if lining not in PAPER_LININGS:
+        if not isinstance(lining, str) or lining not in PAPER_LININGS:
             raise ParameterError("lining", lining, f"must be one of {sorted(PAPER_LININGS)}")
         src = "Table 4" if lining != "A-const" else "Sec. 6 (constant mu = c4 of A)"
         return cls(name=lining, coefficients=PAPER_LININGS[lining], source=src)
@@ -173,6 +181,9 @@ class FrictionMaterial:
 
     @classmethod
     def from_dict(cls, d: dict) -> FrictionMaterial:
+        if not isinstance(d, Mapping):
+            raise ParameterError("lining", d, "must be a table (name, coefficients or "
+                                              "table_speed/table_mu)")
         allowed = {"name", "source", "coefficients", "table_speed", "table_mu"}
         unknown = set(d) - allowed
         if unknown:
@@ -181,7 +192,21 @@ class FrictionMaterial:
         return cls(
             name=d.get("name", "custom"),
             source=d.get("source", "user"),
-            coefficients=tuple(d.get("coefficients", ())),
-            table_speed=tuple(d.get("table_speed", ())),
-            table_mu=tuple(d.get("table_mu", ())),
+            coefficients=d.get("coefficients", ()),
+            table_speed=d.get("table_speed", ()),
+            table_mu=d.get("table_mu", ()),
         )
+
+
+def _numbers(name: str, values: object) -> tuple[float, ...]:
+    """``values`` as a tuple of floats: a list of real numbers (not strings or booleans)."""
+    if isinstance(values, np.ndarray):
+        values = values.tolist()
+    if not isinstance(values, (list, tuple)):
+        raise ParameterError(name, values, "must be a list of numbers")
+    if len(values) > MAX_TABLE_POINTS:
+        raise ParameterError(name, values, f"at most {MAX_TABLE_POINTS} values ({len(values)} given)")
+    for i, x in enumerate(values):
+        if not is_number(x):
+            raise ParameterError(f"{name}[{i}]", x, "must be a number")
+    return tuple(float(x) for x in values)

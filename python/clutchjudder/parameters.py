@@ -12,12 +12,13 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from . import topology
-from ._fields import describe_fields, quantity, validate_fields
+from ._fields import describe_fields, is_number, quantity, validate_fields
 from .errors import ParameterError
 from .friction import FrictionMaterial
 
@@ -35,6 +36,31 @@ PAPER_CUSHION_CURVE: tuple[tuple[float, float], ...] = (
 FRICTION_MODELS = ("karnopp", "stick-slip")
 SOLVER_METHODS = {"bdf": 0, "erk": 1, "auto": 2, "imex": 3}  # codes of the native core
 LINEAR_RELEASE: tuple[tuple[float, float], ...] = ((0.0, 0.0), (1.0, 1.0))
+
+# Sizes that come from input, bounded by what one machine holds (23 GiB, 2 cores here).
+# The output grid is t_end x output_rate_hz rows of len(COLUMNS) = 33 doubles, held once by
+# simulate() and once per run_batch thread: 2e6 rows is 528 MB, so two threads and the
+# result's copy stay near 1.6 GB. (1 kHz over 5 s, the paper's run, is 5,001 rows.)
+MAX_OUTPUT_ROWS = 2_000_000
+OUTPUT_COLUMNS = 33  # len(clutchjudder.result.COLUMNS), without importing the native core
+MAX_STEPS = 10**9  # step budget: about an hour of integration at ~3 us a step
+MAX_EVENTS = 10**7  # events are stored (3 doubles each): 240 MB at most
+MAX_CURVE_POINTS = 10_000  # cushion and release curves (PCHIP knots)
+MAX_NAME_LENGTH = 1000  # characters of a parameter set's name
+
+
+def output_rows_error(field: str, value: Any, t_end: float, rate_hz: float,
+                      unit: str = "Hz") -> ParameterError | None:
+    """The ParameterError for an output grid of more than MAX_OUTPUT_ROWS rows, or None."""
+    rows = t_end * rate_hz
+    if rows <= MAX_OUTPUT_ROWS:
+        return None
+    gb = rows * OUTPUT_COLUMNS * 8 / 1e9
+    return ParameterError(
+        field, value,
+        f"t_end x rate = {t_end:g} s x {rate_hz:g} Hz = {rows:.3g} rows x {OUTPUT_COLUMNS} "
+        f"columns x 8 B = {gb:.3g} GB; at most {MAX_OUTPUT_ROWS:.0e} rows "
+        f"({MAX_OUTPUT_ROWS * OUTPUT_COLUMNS * 8 / 1e9:.3g} GB) per run", unit)
 
 
 class _Group:
@@ -61,16 +87,18 @@ class _Group:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], prefix: str | None = None):
+        prefix = prefix or cls._prefix
+        _require_table(prefix, d, f"a table of {cls.__name__} fields")
         names = {f.name for f in dataclasses.fields(cls)}
         for key in d:
             if key not in names:
                 raise ParameterError(
-                    f"{prefix or cls._prefix}.{key}", d[key], f"unknown field; allowed: {sorted(names)}"
+                    f"{prefix}.{key}", d[key], f"unknown field; allowed: {sorted(names)}"
                 )
-        kwargs = {}
-        for k, v in d.items():
-            kwargs[k] = tuple(tuple(p) for p in v) if k.endswith(("_curve", "_profile")) else v
-        return cls(**kwargs)
+        try:
+            return cls(**d)  # curves are checked (and made tuples) by the group's _check
+        except ParameterError as e:
+            raise _renamed(e, cls._prefix, prefix) from None
 
 
 @dataclass(frozen=True)
@@ -125,7 +153,7 @@ class Compliances:
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             s = getattr(self, f.name)
-            if isinstance(s, dict):
+            if isinstance(s, Mapping):
                 s = Shaft.from_dict(s, f"compliances.{f.name}")
                 object.__setattr__(self, f.name, s)
             if not isinstance(s, Shaft):
@@ -146,6 +174,7 @@ class Compliances:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Compliances:
+        _require_table("compliances", d, "a table of shafts")
         names = [f.name for f in dataclasses.fields(cls)]
         for k in d:
             if k not in names:
@@ -238,7 +267,7 @@ class Clutch(_Group):
                   "doc": "(compression fraction, load fraction) points, PCHIP between them"})
 
     def _check(self) -> None:
-        if self.friction_model not in FRICTION_MODELS:
+        if not isinstance(self.friction_model, str) or self.friction_model not in FRICTION_MODELS:
             raise ParameterError("clutch.friction_model", self.friction_model,
                                  f"must be one of {FRICTION_MODELS}")
         object.__setattr__(self, "cushion_curve",
@@ -310,16 +339,21 @@ class SolverOptions(_Group):
     """Integration settings (native Runge-Kutta or CVODES BDF) and the output grid."""
 
     _prefix = "solver"
-    t_end: float = quantity(5.0, "s", "Sec. 4.2: the 5 s engagement", "end of the simulation",
+    t_end: float = quantity(5.0, "s", "Sec. 4.2: the 5 s engagement",
+        f"end of the simulation; t_end x output_rate_hz <= {MAX_OUTPUT_ROWS:.0e} rows",
         "positive")
-    output_rate_hz: float = quantity(1000.0, "Hz", "assumed", "output samples per second",
-        "positive")
+    output_rate_hz: float = quantity(1000.0, "Hz", "assumed",
+        f"output samples per second; t_end x output_rate_hz <= {MAX_OUTPUT_ROWS:.0e} rows "
+        f"({MAX_OUTPUT_ROWS * OUTPUT_COLUMNS * 8 / 1e9:.3g} GB)", "positive")
     rtol: float = quantity(1e-6, "-", "assumed", "relative tolerance", "positive")
     atol: float = quantity(1e-8, "rad, rad/s", "assumed",
         "absolute tolerance on every state (speeds, angles, twists)", "positive")
-    max_steps: float = quantity(2_000_000, "-", "assumed", "step budget for one run", "positive")
-    max_events: float = quantity(200_000, "-", "assumed",
-        "switching events allowed in one run (guards against chattering)", "positive")
+    max_steps: int = quantity(2_000_000, "-", "assumed",
+        f"step budget for one run, an integer 1 to {MAX_STEPS:.0e} (bounds the work)",
+        "positive", integer=True, bounds=(1, MAX_STEPS))
+    max_events: int = quantity(200_000, "-", "assumed",
+        "switching events allowed in one run (guards against chattering), an integer 1 to "
+        f"{MAX_EVENTS:.0e} (events are stored)", "positive", integer=True, bounds=(1, MAX_EVENTS))
     max_step: float = quantity(0.0, "s", "assumed", "largest step (0: unlimited)", "nonnegative")
     method: str = field(default="auto", metadata={
         "unit": "-", "source": "measured (benchmarks/bench_simulate.py)",
@@ -330,34 +364,56 @@ class SolverOptions(_Group):
                "Verner 8(7), or IMEX ARK5(4) if the band is stiff; 'imex': Verner, IMEX in "
                "every band; 'erk': Verner everywhere (slow in a narrow band: the band is "
                "stiff); 'bdf': CVODES BDF everywhere"})
-    max_order: float = quantity(5, "-", "CVODE default", "largest BDF order, 1 to 5", "positive")
+    max_order: int = quantity(5, "-", "CVODE default", "largest BDF order, an integer 1 to 5",
+        "positive", integer=True, bounds=(1, 5))
     stability_limit_detection: bool = field(default=False, metadata={
         "unit": "-", "source": "CVODE option (off: measured slower on the paper's cases)",
         "doc": "CVODE's BDF stability limit detection for lightly damped modes"})
 
     def _check(self) -> None:
-        if self.method not in SOLVER_METHODS:
+        if not isinstance(self.method, str) or self.method not in SOLVER_METHODS:
             raise ParameterError("solver.method", self.method, f"must be one of {tuple(SOLVER_METHODS)}")
-        if self.max_order not in (1, 2, 3, 4, 5):
-            raise ParameterError("solver.max_order", self.max_order, "must be an integer 1 to 5")
         if not isinstance(self.stability_limit_detection, bool):
             raise ParameterError("solver.stability_limit_detection",
                                  self.stability_limit_detection, "must be true or false")
         if self.rtol < 1e-14 or self.rtol > 0.1:
             raise ParameterError("solver.rtol", self.rtol, "must be in [1e-14, 0.1]")
-        if self.t_end * self.output_rate_hz > 5e7:
-            raise ParameterError("solver.output_rate_hz", self.output_rate_hz,
-                                 f"t_end x rate must be <= 5e7 samples (t_end = {self.t_end} s)")
+        # checked once all fields are set, so no order of replace()'s changes matters
+        err = output_rows_error("solver.output_rate_hz", self.output_rate_hz, self.t_end,
+                                self.output_rate_hz)
+        if err is not None:
+            raise err
 
 
 def _check_curve(name: str, points: Any, xname: str) -> tuple[tuple[float, float], ...]:
     """Validate a monotone (x, y) curve from (0, 0) to (1, 1); return it as float pairs."""
-    try:
-        arr = np.array(points, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(name, points, "must be a sequence of (x, y) number pairs") from None
-    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 2:
-        raise ParameterError(name, points, "must be >= 2 (x, y) pairs")
+    if type(points) is tuple and all(type(p) is tuple and len(p) == 2 and type(p[0]) is float
+                                     and type(p[1]) is float for p in points):
+        # every replace() of a clutch or engagement field checks the same curve again
+        return _check_float_curve(name, points, xname)
+    return _check_any_curve(name, points, xname)
+
+
+@functools.lru_cache(maxsize=256)
+def _check_float_curve(name: str, points: tuple[tuple[float, float], ...],
+                       xname: str) -> tuple[tuple[float, float], ...]:
+    return _check_any_curve(name, points, xname)
+
+
+def _check_any_curve(name: str, points: Any, xname: str) -> tuple[tuple[float, float], ...]:
+    pairs = "a list of 2 to %d (x, y) number pairs" % MAX_CURVE_POINTS
+    if isinstance(points, np.ndarray):
+        points = points.tolist()
+    if not isinstance(points, (list, tuple)):
+        raise ParameterError(name, points, f"must be {pairs}")
+    if not 2 <= len(points) <= MAX_CURVE_POINTS:
+        raise ParameterError(name, points, f"must be {pairs} ({len(points)} given)")
+    for i, pt in enumerate(points):
+        # strict: np.array(..., dtype=float) would turn "0.5" and True into numbers
+        if not (isinstance(pt, (list, tuple, np.ndarray)) and len(pt) == 2 and all(map(is_number, pt))):
+            raise ParameterError(f"{name}[{i}]", pt, f"must be an (x, y) pair of numbers; "
+                                                     f"the curve is {pairs}")
+    arr = np.array(points, dtype=float)
     if not np.isfinite(arr).all():
         raise ParameterError(name, points, "must be finite")
     x, y = arr[:, 0], arr[:, 1]
@@ -372,6 +428,23 @@ def _check_curve(name: str, points: Any, xname: str) -> tuple[tuple[float, float
     if y[0] != 0.0 or y[-1] != 1.0:
         raise ParameterError(name, points, "fraction must run from 0 at the start to 1 at the end")
     return tuple((float(a), float(b)) for a, b in arr)
+
+
+def _require_table(name: str, value: Any, what: str) -> None:
+    """A TOML table (a dict) is expected at ``name``: a scalar or a list there is an error."""
+    if not isinstance(value, Mapping):
+        raise ParameterError(name, value, f"must be {what}")
+
+
+def _renamed(e: ParameterError, old: str, new: str) -> ParameterError:
+    """``e`` with its field's leading ``old`` prefix replaced by the full path ``new``.
+
+    A Shaft validates itself as ``shaft.stiffness``; inside the parameters it is, say,
+    ``compliances.tyres.stiffness``, and the message must say which shaft.
+    """
+    if old == new or not (e.field == old or e.field.startswith((old + ".", old + "["))):
+        return e
+    return ParameterError(new + e.field[len(old):], e.value, e.allowed, e.unit)
 
 
 _GROUPS = {
@@ -406,7 +479,11 @@ class ClutchParameters:
             object.__setattr__(self, "lining", FrictionMaterial.paper(self.lining))
         if not isinstance(self.lining, FrictionMaterial):
             raise ParameterError("lining", self.lining, "must be a FrictionMaterial or a paper name")
-        if self.stiffness_reading not in (*topology.STIFFNESS_READINGS, "custom"):
+        if not isinstance(self.name, str) or len(self.name) > MAX_NAME_LENGTH:
+            raise ParameterError("name", self.name,
+                                 f"must be a string of at most {MAX_NAME_LENGTH} characters")
+        if not isinstance(self.stiffness_reading, str) or \
+                self.stiffness_reading not in (*topology.STIFFNESS_READINGS, "custom"):
             raise ParameterError("stiffness_reading", self.stiffness_reading,
                                  f"must be one of {(*topology.STIFFNESS_READINGS, 'custom')}")
         if self.stiffness_reading != "custom" and not self._stiffness_matches_reading():
@@ -440,19 +517,23 @@ class ClutchParameters:
 
         Keys are group names (``clutch=Clutch(...)``, ``lining="B"``) or dotted parameter
         names (``**{"clutch.max_clamp_load": 5400.0, "compliances.tyres.damping": 2.0}``).
+        All changes are applied first and every object is then built and checked once, so
+        the result (or the error) does not depend on the order of the keywords; a group
+        given whole is the base its dotted changes apply to.
         """
-        groups: dict[str, Any] = {}
-        for key, value in changes.items():
+        tree: dict[Any, Any] = {}  # name -> subtree; the key None holds a whole value
+        for key in sorted(changes):  # sorted: one error whatever the keyword order
+            value = changes[key]
             parts = key.split(".")
-            head = parts[0]
-            if head not in {f.name for f in dataclasses.fields(self)}:
-                raise ParameterError(key, value, f"unknown parameter group '{head}'")
-            if len(parts) == 1:
-                groups[head] = FrictionMaterial.paper(value) if head == "lining" and \
-                    isinstance(value, str) else value
-                continue
-            groups[head] = _replace_path(groups.get(head, getattr(self, head)), parts[1:], value, key)
-        return dataclasses.replace(self, **groups)
+            if parts[0] not in _TOP_NAMES:
+                raise ParameterError(key, value, f"unknown parameter group '{parts[0]}'")
+            node = tree
+            for p in parts:
+                node = node.setdefault(p, {})
+            if parts == ["lining"] and isinstance(value, str):
+                value = FrictionMaterial.paper(value)
+            node[None] = (key, value)
+        return _apply_changes(self, tree, [])
 
     def get(self, dotted: str) -> Any:
         """The value of a dotted parameter name, for example ``"clutch.max_clamp_load"``."""
@@ -472,6 +553,7 @@ class ClutchParameters:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ClutchParameters:
+        _require_table("parameters", d, "a table of parameter groups")
         allowed = {"name", "stiffness_reading", "lining", *_GROUPS}
         for key in d:
             if key not in allowed:
@@ -482,6 +564,9 @@ class ClutchParameters:
                 kwargs[key] = group_cls.from_dict(d[key])
         if "lining" in d:
             lin = d["lining"]
+            if not isinstance(lin, (str, Mapping)):
+                raise ParameterError("lining", lin, "must be a paper lining's name or a table "
+                                                    "(name, coefficients or table_speed/table_mu)")
             kwargs["lining"] = FrictionMaterial.paper(lin) if isinstance(lin, str) else \
                 FrictionMaterial.from_dict(lin)
         for key in ("name", "stiffness_reading"):
@@ -545,21 +630,39 @@ def _first_negative_mu(lining: FrictionMaterial, v_max: float) -> tuple[float, f
     return (float(v[bad[0]]), float(mu[bad[0]])) if bad.size else None
 
 
-def _replace_path(obj: Any, path: list[str], value: Any, full: str) -> Any:
-    if not dataclasses.is_dataclass(obj):
-        raise ParameterError(full, value, "no such parameter")
-    names = {f.name for f in dataclasses.fields(obj) if f.init}
-    if path[0] not in names:
-        raise ParameterError(full, value, f"no such parameter; '{path[0]}' is not one of {sorted(names)}")
-    if len(path) > 1:
-        return dataclasses.replace(
-            obj, **{path[0]: _replace_path(getattr(obj, path[0]), path[1:], value, full)})
+_TOP_NAMES = frozenset(f.name for f in dataclasses.fields(ClutchParameters))
+
+
+def _first_leaf(node: dict) -> tuple[str, Any]:
+    """The (key, value) of the first change under a node of replace()'s tree."""
+    while None not in node:
+        node = node[min(node, key=str)]
+    return node[None]
+
+
+def _apply_changes(obj: Any, node: dict, path: list[str]) -> Any:
+    """``obj`` with the changes of ``node`` (a subtree of replace()'s), built once."""
+    if None in node:
+        obj = node[None][1]
+    subs = {k: v for k, v in node.items() if k is not None}
+    if not subs:
+        return obj
+    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        key, value = _first_leaf(node)
+        raise ParameterError(key, value, f"no such parameter: {'.'.join(path)} has no fields")
+    names = [f.name for f in dataclasses.fields(obj) if f.init]
+    for k in sorted(subs):
+        if k not in names:
+            key, value = _first_leaf(subs[k])
+            raise ParameterError(key, value,
+                                 f"no such parameter; '{k}' is not one of {sorted(names)}")
+    new = {k: _apply_changes(getattr(obj, k), subs[k], [*path, k]) for k in names if k in subs}
     try:
-        return dataclasses.replace(obj, **{path[0]: value})
-    except ParameterError as e:
-        if e.field.split(".")[-1] == path[0]:  # name the field by its full dotted path
-            raise ParameterError(full, e.value, e.allowed, e.unit) from None
-        raise
+        return dataclasses.replace(obj, **new)
+    except ParameterError as e:  # name the field by its full dotted path
+        prefix = getattr(obj, "_prefix", None) or ("lining" if isinstance(obj, FrictionMaterial)
+                                                   else None)
+        raise (_renamed(e, prefix, ".".join(path)) if prefix and path else e) from None
 
 
 def paper_parameters(lining: str = "A", stiffness_reading: str = "paper-7hz") -> ClutchParameters:
