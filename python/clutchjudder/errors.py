@@ -32,18 +32,34 @@ class IntegrationError(RuntimeError):
 
     ``flag`` is the failing integrator's flag name: CVODE's (``"CV_TOO_MUCH_WORK"``) in the
     BDF phases; in the Runge-Kutta and exact linear ones ARKODE's name for the same failure
-    (``"ARK_TOO_MUCH_WORK"``), as the native code uses ARKODE's numbering; ``code`` its
-    number, ``t_reached`` the time reached [s] and ``partial`` the :class:`Result` up to
-    that time (the output samples that were reached).
+    (``"ARK_TOO_MUCH_WORK"``), as the native code uses ARKODE's numbering; flags of the
+    run itself (``"TOO_MANY_EVENTS"``, ``"NON_FINITE_OUTPUT"``) have no prefix. ``code`` is
+    its number, ``t_reached`` the time reached [s], ``partial`` the :class:`Result` up to
+    that time (the output samples that were reached) and ``method`` the ``solver.method``
+    in use, if known. The message names the integrator that failed.
     """
 
-    def __init__(self, flag: str, code: int, t_reached: float, message: str, partial: Any):
+    def __init__(self, flag: str, code: int, t_reached: float, message: str, partial: Any,
+                 method: str | None = None):
         self.flag = flag
         self.code = code
         self.t_reached = t_reached
         self.partial = partial
-        solver = "the native integrator" if flag.startswith("ARK_") else "CVODE"
-        text = f"{solver} failed with {flag} ({code}) at t = {t_reached:.9g} s"
+        self.method = method
+        text = f"{integrator_name(flag, method)} failed with {flag} ({code}) at t = {t_reached:.9g} s"
         if message:
             text += f": {message}"
         super().__init__(text)
+
+
+def integrator_name(flag: str, method: str | None = None) -> str:
+    """Which integrator a flag comes from: the prefix tells (CV_ is CVODE, ARK_ the native
+    integrators, which use ARKODE's numbering); an unprefixed flag is the run's own, named by
+    the method in use when it is known."""
+    if flag.startswith("CV_") or (not flag.startswith("ARK_") and method == "bdf"):
+        return "CVODE (BDF)"
+    if flag.startswith("ARK_"):
+        return "the native integrator (Runge-Kutta/exponential)"
+    if method is not None:
+        return f"the native integrator (solver.method {method!r})"
+    return "the integration"

@@ -51,8 +51,8 @@ def simulate(
     result = Result(params, model, raw["output"][:rows], raw["events"], raw["stats"])
     if raw["flag"] != 0:
         raise IntegrationError(raw["flag_name"], raw["flag"], raw["t_reached"], raw["message"],
-                               result)
+                               result, s.method)
     if not np.isfinite(result.data).all():
         raise IntegrationError("NON_FINITE_OUTPUT", -1, float(result.t[-1]),
-                               "the solution holds non-finite values", result)
+                               "the solution holds non-finite values", result, s.method)
     return result
