@@ -54,6 +54,26 @@ class _CliError(Exception):
     """A user-facing error: printed as ``error: <message>``, exit code 2."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse whose usage errors are one ``error:`` line (the usage is --help's), exit 2."""
+
+    def error(self, message: str):
+        raise _CliError(f"{self.prog}: {message} (see '{self.prog} --help' for usage)")
+
+
+def _dpi(text: str) -> float:
+    """--dpi: a number from 10 to 1000 (the raster's memory grows with its square)."""
+    from .plotting import MAX_DPI, MIN_DPI
+
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
+    if not MIN_DPI <= x <= MAX_DPI:  # also false for nan
+        raise argparse.ArgumentTypeError(f"{text} is not within {MIN_DPI}..{MAX_DPI}")
+    return x
+
+
 def _version_string() -> str:
     from . import __version__
 
@@ -66,7 +86,7 @@ def _version_string() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="clutchjudder",
         description="Clutch take-up judder simulation (Centea, Rahnejat & Menday 2001).")
     parser.add_argument("--version", action="version", version=_version_string())
@@ -205,8 +225,10 @@ def _read_toml(loader, path, what: str, malformed: bool = False):
         raise _CliError(f"{what} is a directory: {path}") from None
     except tomllib.TOMLDecodeError as e:
         raise _CliError(f"{path}: not valid TOML: {e}") from None
-    except ParameterError as e:
-        raise _CliError(f"{path}: {e}") from None
+    except ParameterError as e:  # a file-level error names the file already
+        raise _CliError(str(e) if e.value == str(path) else f"{path}: {e}") from None
+    except OSError as e:  # unreadable: permissions, a device, an I/O error
+        raise _CliError(f"cannot read {what} {path}: {e.strerror or e}") from None
     except (TypeError, ValueError, AttributeError) as e:  # wrongly shaped tables
         if not malformed:
             raise
@@ -248,12 +270,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from .plotting import plot_engagement, save_figure
 
         try:
-            save_figure(plot_engagement(result), args.plot)
+            written = save_figure(plot_engagement(result), args.plot)
         except OSError as e:
             raise _CliError(f"cannot write {args.plot}: {e.strerror or e}") from None
         except ValueError as e:  # e.g. an unknown image format
             raise _CliError(f"cannot write {args.plot}: {e}") from None
-        print(f"{'' if args.json else chr(10)}wrote figure to {args.plot}")
+        print(f"{'' if args.json else chr(10)}wrote figure to {written}")
     return 0
 
 
@@ -400,7 +422,8 @@ def _add_analysis_parsers(sub, add_param_source) -> None:
                      help="output samples per second (default 1000)")
     rep.add_argument("--rtol", type=float, default=1e-6, metavar="X",
                      help="relative tolerance of the paper runs (default 1e-6)")
-    rep.add_argument("--dpi", type=float, default=110, help="figure resolution (default 110)")
+    rep.add_argument("--dpi", type=_dpi, default=110,
+                     help="figure resolution, 10 to 1000 (default 110)")
     rep.add_argument("--no-figures", action="store_true", help="write only the reports")
     ss = rep.add_mutually_exclusive_group()
     ss.add_argument("--stick-slip", dest="stick_slip", action="store_true", default=None,
@@ -426,13 +449,15 @@ def _add_analysis_parsers(sub, add_param_source) -> None:
                            "radius [N s/m] (default: the driveline's own, referred through the "
                            "judder mode)")
     stab.add_argument("--slip-speed", type=float, action="append", metavar="M_PER_S",
-                      help="operating point slip speed v [m/s] (repeatable; default a range)")
+                      help="operating point slip speed v [m/s], 0 to 100 (repeatable; "
+                           "default a range)")
     stab.add_argument("--out", metavar="DIR", help="write figures and stability.json here")
     stab.add_argument("--no-sensitivity", action="store_true",
                       help="skip the release-time and clamp-load sensitivities (with --out)")
     stab.add_argument("--output-rate", type=float, default=1000.0, metavar="HZ",
                       help="output samples per second of the simulations (default 1000)")
-    stab.add_argument("--dpi", type=float, default=110, help="figure resolution (default 110)")
+    stab.add_argument("--dpi", type=_dpi, default=110,
+                      help="figure resolution, 10 to 1000 (default 110)")
     stab.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
@@ -490,9 +515,12 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         if x is not None and not (math.isfinite(x) and (x > 0 if name == "clamp_load" else x >= 0)):
             raise _CliError(f"--{name.replace('_', '-')} must be finite and "
                             f"{'> 0' if name == 'clamp_load' else '>= 0'}, got {x:g}")
+    from .stability import MAX_SLIP_SPEED
+
     for v in args.slip_speed or ():
-        if not (math.isfinite(v) and v >= 0):
-            raise _CliError(f"--slip-speed must be finite and >= 0, got {v:g}")
+        if not (0 <= v <= MAX_SLIP_SPEED):  # also false for nan; 1e300 overflows the analysis
+            raise _CliError(f"--slip-speed must be a number from 0 to {MAX_SLIP_SPEED:g} m/s "
+                            f"(the slip at the mean radius), got {v:g}")
     try:
         rep = analyse(params, clamp_load=args.clamp_load, damping=args.damping,
                       slip_speeds=args.slip_speed, out_dir=args.out,
@@ -578,8 +606,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as e:  # --help, --version and usage errors
+    except SystemExit as e:  # --help and --version
         return e.code if isinstance(e.code, int) else (0 if e.code is None else EXIT_ERROR)
+    except _CliError as e:  # a usage error or a bad option value: one line
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_ERROR
     try:
         if args.command in _SWEEP_COMMANDS:
             return _SWEEP_COMMANDS[args.command](args)
@@ -589,7 +620,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_simulate(args)
         return _cmd_params(args)
     except (_CliError, ParameterError, IntegrationError) as e:
-        print(f"error: {e}", file=sys.stderr)
+        print("error: " + " ".join(str(e).splitlines()), file=sys.stderr)  # one line, always
         return EXIT_ERROR
     except BrokenPipeError:  # output piped into `head` and the like: stop quietly
         import os

@@ -59,7 +59,7 @@ def output_rows_error(field: str, value: Any, t_end: float, rate_hz: float,
     return ParameterError(
         field, value,
         f"t_end x rate = {t_end:g} s x {rate_hz:g} Hz = {rows:.3g} rows x {OUTPUT_COLUMNS} "
-        f"columns x 8 B = {gb:.3g} GB; at most {MAX_OUTPUT_ROWS:.0e} rows "
+        f"columns x 8 B = {gb:.4g} GB; at most {MAX_OUTPUT_ROWS:.0e} rows "
         f"({MAX_OUTPUT_ROWS * OUTPUT_COLUMNS * 8 / 1e9:.3g} GB) per run", unit)
 
 

@@ -162,14 +162,32 @@ def _metrics_text(result: Result) -> str:
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
+MIN_DPI, MAX_DPI = 10, 1000  # 1000 dpi: a 10 x 7.5 in figure is 75 Mpx, 300 MB as RGBA
+
+
+def check_dpi(dpi: float) -> float:
+    """``dpi`` as float, or ParameterError unless it is a number from 10 to 1000."""
+    from ._fields import is_number
+    from .errors import ParameterError
+
+    if not is_number(dpi) or not MIN_DPI <= dpi <= MAX_DPI:
+        raise ParameterError("dpi", dpi, f"must be a number from {MIN_DPI} to {MAX_DPI}")
+    return float(dpi)
+
+
 def save_figure(fig: Figure, path: str | Path, dpi: float = 150) -> Path:
     """Render ``fig`` headless with the Agg canvas and write it to ``path``.
 
-    The format follows the file extension (png, pdf, svg, ...). Returns the path.
+    The format follows the file extension (png, pdf, svg, ...); without one, ``.png`` is
+    appended, as matplotlib does. ``dpi`` must be within 10..1000 (the raster's memory grows
+    with its square). Returns the path actually written.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    dpi = check_dpi(dpi)
     path = Path(path)
+    if not path.suffix:
+        path = path.with_name(path.name + ".png")  # what savefig writes; report that name
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=dpi)
     return path

@@ -630,13 +630,14 @@ def reproduce(out_dir: str | Path, *, output_rate_hz: float = 1000.0, rtol: floa
     ``(label, i, n)``, or False/None for silence. Returns a :class:`Reproduction`.
     """
     from .cli import _json_ready
-    from .plotting import plot_engagement, save_figure
+    from .errors import ParameterError
+    from .plotting import check_dpi, plot_engagement, save_figure
 
     for rd in readings:
         if rd not in STIFFNESS_READINGS:
-            from .errors import ParameterError
-
             raise ParameterError("readings", rd, f"must be in {STIFFNESS_READINGS}")
+    if figures:
+        check_dpi(dpi)  # before the runs, not after them
     prog: Progress | None = stderr_progress if progress is True else (progress or None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

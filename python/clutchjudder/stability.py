@@ -55,6 +55,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ._fields import is_number
 from .errors import ParameterError
 from .friction import FrictionMaterial
 from .topology import BODIES, COMPLIANCES
@@ -419,6 +420,12 @@ class LinearStability:
         d["eigenvalues"] = [[float(z.real), float(z.imag)] for z in self.eigenvalues]
         d["stable"] = self.stable
         return d
+
+
+# Slip speed at the mean radius a user's operating point may have [m/s]: a 0.15 m mean
+# radius slipping at 6,000 rpm is 94 m/s (the paper's engagement starts at 10.5 m/s);
+# beyond that mu(v) is a far extrapolation and the eigenproblem overflows (1e300 m/s).
+MAX_SLIP_SPEED = 100.0
 
 
 def linearise(params: ClutchParameters, slip_speed: float, clamp_load: float, *,
@@ -1326,9 +1333,15 @@ def analyse(params: ClutchParameters, clamp_load: float | None = None,
     (criterion, maps, engagement stability, sensitivities) and ``stability.json`` written
     there. ``progress(label, i, n)`` is called as the steps finish.
     """
-    from .plotting import save_figure
+    from .plotting import check_dpi, save_figure
     from .simulate import simulate
 
+    if out_dir is not None:
+        check_dpi(dpi)  # before the runs, not after them
+    for i, v in enumerate(slip_speeds or ()):
+        if not (is_number(v) and 0 <= v <= MAX_SLIP_SPEED):
+            raise ParameterError(f"slip_speeds[{i}]", v,
+                                 f"must be a number from 0 to {MAX_SLIP_SPEED:g} m/s", "m/s")
     p = params
     fn = p.clutch.max_clamp_load if clamp_load is None else float(clamp_load)
     c_eq = equivalent_damping(p)
