@@ -15,9 +15,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
+from ._fields import is_number
+from .errors import ParameterError
 from .metrics import METRIC_NAMES
-from .parameters import SOLVER_METHODS, ClutchParameters
+from .parameters import OUTPUT_COLUMNS, SOLVER_METHODS, ClutchParameters
 from .simulate import output_times
+
+# What one call may hold: each thread's output grid (t_end x output_rate_hz rows of 33
+# doubles, <= 2e6 rows by SolverOptions) and the traces twice (native, then the result).
+# 4 GB leaves most of this 23 GiB machine to the rest (a sweep's other chunks, Dask).
+MAX_BATCH_BYTES = 4e9
+MAX_THREADS = 256
 
 __all__ = ["METRIC_NAMES", "BatchResult", "run_batch"]
 
@@ -45,6 +53,25 @@ def _solver_key(p: ClutchParameters) -> tuple:
             s.max_order, s.stability_limit_detection, s.method)
 
 
+def _check_memory(rows: int, stride: int, threads_used: int, n: int, threads: int,
+                  trace_rate_hz: float | None) -> None:
+    """ParameterError when a batch would hold more than MAX_BATCH_BYTES (estimate in it)."""
+    row_bytes = OUTPUT_COLUMNS * 8
+    grids = threads_used * rows * row_bytes
+    traces = 2 * n * (-(-rows // stride) if stride else 0) * row_bytes
+    if grids + traces <= MAX_BATCH_BYTES:
+        return
+    estimate = (f"{threads_used} threads x {rows} rows + 2 x {n} traces of "
+                f"{-(-rows // stride) if stride else 0} rows, x {row_bytes} B = "
+                f"{(grids + traces) / 1e9:.4g} GB; at most {MAX_BATCH_BYTES / 1e9:g} GB a batch")
+    if traces > grids:
+        raise ParameterError("trace_rate_hz", trace_rate_hz,
+                             f"{estimate}: lower the trace rate or run fewer samples at once",
+                             "Hz")
+    raise ParameterError("threads", threads,
+                         f"{estimate}: use fewer threads or a coarser solver.output_rate_hz")
+
+
 def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = None,
               trace_rate_hz: float | None = None) -> BatchResult:
     """Simulate every parameter set; ``threads`` defaults to the machine's cores.
@@ -53,9 +80,15 @@ def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = Non
     ``trace_rate_hz``, every sample's output rows decimated to about that rate are returned.
     """
     n = len(params_list)
-    threads = (os.cpu_count() or 1) if threads is None else int(threads)
-    if threads < 1:
-        raise ValueError(f"threads = {threads}: must be >= 1")
+    if threads is None:
+        threads = os.cpu_count() or 1
+    elif not (is_number(threads) and float(threads).is_integer() and 1 <= threads <= MAX_THREADS):
+        raise ParameterError("threads", threads, f"must be an integer from 1 to {MAX_THREADS}")
+    threads = int(threads)
+    if trace_rate_hz is not None and not (is_number(trace_rate_hz) and
+                                          0 < trace_rate_hz < float("inf")):
+        raise ParameterError("trace_rate_hz", trace_rate_hz, "must be a finite number > 0",
+                             "Hz")
     for i, p in enumerate(params_list):
         if not isinstance(p, ClutchParameters):
             raise TypeError(f"params_list[{i}] is {type(p).__name__}, not ClutchParameters")
@@ -76,6 +109,7 @@ def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = Non
         stride = 0
         if trace_rate_hz is not None:
             stride = max(1, int(round(s.output_rate_hz / trace_rate_hz)))
+        _check_memory(len(t), stride, min(threads, len(idx)), n, threads, trace_rate_hz)
         models = [params_list[i].to_native() for i in idx]
         y0 = np.stack([params_list[i].initial_state() for i in idx])
         travel = np.array([params_list[i].vehicle.travel_per_input_radian for i in idx])
