@@ -345,9 +345,11 @@ def _add_sweep_parsers(sub) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import SweepError, load_sweep_spec, sweep
+    import warnings
 
-    spec = _read_toml(load_sweep_spec, args.spec, "sweep spec")
+    from .sweep import SweepError, SweepWarning, load_sweep_spec, sweep
+
+    spec = _read_toml(load_sweep_spec, args.spec, "sweep spec", malformed=True)
     client = None
     if args.scheduler is not None:
         if args.backend != "dask":
@@ -361,10 +363,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     print(f"{_version_string()}: sweep {spec.name!r}, {spec.n_samples} samples, design "
           f"{spec.design}, seed {spec.seed}, backend {args.backend}")
     try:
-        result = sweep(spec, threads=args.threads, backend=args.backend, out=args.out,
-                       client=client, chunk_size=args.chunk_size, resume=args.resume,
-                       progress=False if args.no_progress else None)
-    except (SweepError, ValueError) as e:
+        with warnings.catch_warnings():
+            # a repaired folder (stale lock, chunk moved aside): one "warning: ..." line each
+            warnings.simplefilter("always", SweepWarning)
+            warnings.showwarning = lambda msg, *a, **k: print(f"warning: {msg}", file=sys.stderr)
+            result = sweep(spec, threads=args.threads, backend=args.backend, out=args.out,
+                           client=client, chunk_size=args.chunk_size, resume=args.resume,
+                           progress=False if args.no_progress else None)
+    except (SweepError, ValueError, OSError) as e:
         raise _CliError(str(e)) from None
     except KeyboardInterrupt:
         print(f"interrupted: the finished chunks are kept in {args.out}; continue with "
@@ -385,6 +391,9 @@ def _cmd_sweep_report(args: argparse.Namespace) -> int:
     from .sweep import SweepError
     from .sweep_analysis import Probability, write_report
 
+    for opt, v in (("--threshold", args.threshold), ("--confidence", args.confidence)):
+        if v is not None and not math.isfinite(v):
+            raise _CliError(f"{opt} {v}: must be a finite number")
     try:
         path = write_report(args.dir, out=args.out, metric=args.metric, threshold=args.threshold,
                             above=False if args.below else None, confidence=args.confidence,

@@ -31,16 +31,18 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import itertools
 import json
 import logging
 import math
 import os
 import re
+import reprlib
 import sys
 import time
 import uuid
 import warnings
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -52,22 +54,48 @@ from .errors import ParameterError
 from .parameters import ClutchParameters, paper_parameters
 
 __all__ = [
-    "DESIGNS", "STATUSES", "Choice", "CorrelatedGroup", "Distribution", "LogNormal", "Normal",
-    "SweepError", "SweepResult", "SweepSpec", "SweepSpecError", "TruncNormal", "Uniform",
-    "apply_values", "distribution_from_dict", "load_sweep_spec", "sweep",
+    "DESIGNS", "MAX_CHUNK_SIZE", "MAX_DESIGN_VALUES", "MAX_LEVELS", "MAX_SAMPLES", "MAX_SPEC_BYTES",
+    "MAX_THREADS", "STATUSES", "Choice", "CorrelatedGroup", "Distribution", "LogNormal", "Normal",
+    "SweepError", "SweepResult", "SweepSpec", "SweepSpecError", "SweepWarning", "TruncNormal",
+    "Uniform", "apply_values", "distribution_from_dict", "load_sweep_spec", "sweep",
 ]
 
 DESIGNS: tuple[str, ...] = ("random", "factorial", "lhs", "sobol", "saltelli")
 #: Row status: simulated ("ok"), the integrator failed ("failed"), the sampled values are not a valid
 #: parameter set ("invalid", a ParameterError) or the batch runner raised ("error").
 STATUSES: tuple[str, ...] = ("ok", "failed", "invalid", "error")
-FORMAT = "clutchjudder-sweep/1"
+FORMAT = "clutchjudder-sweep/2"  # /2: fingerprints in sweep.json and chunks
 META_FILE = "sweep.json"
 CHUNK_DIR = "chunks"
+LOCK_FILE = "sweep.lock"
+REJECTED_DIR = "rejected"
 _CHUNK_RE = re.compile(r"^part-(\d{12})-(\d{12})\.parquet$")
+_FP_KEY = b"clutchjudder.fingerprint"
+_RANGE_KEY = b"clutchjudder.range"
 _INDEXED = re.compile(r"^(?P<path>[A-Za-z_][A-Za-z0-9_.\-]*)\[(?P<i>\d+)\]$")
 _U_MIN = 2.0**-54  # unit samples are kept in [_U_MIN, 1 - _U_MIN]: ppf(0) may be infinite
 _LOG = logging.getLogger(__name__)
+
+# ---- limits on every size that comes from a spec or the command line -----------------------
+#: Rows of one sweep (n, or the product of a factorial design's levels, or Saltelli's
+#: N (2d + 2)). 1e9 samples at ~1 ms each are ~12 CPU-days.
+MAX_SAMPLES = 10**9
+#: Levels of one factor of a factorial design.
+MAX_LEVELS = 10_000
+#: Values (rows x parameters) of a design generated whole (Latin hypercube, Saltelli):
+#: ~32 bytes per value while it is generated, so 2**25 values are ~1 GiB.
+MAX_DESIGN_VALUES = 2**25
+_DESIGN_BYTES_PER_VALUE = 32
+#: Samples per chunk: ~2 KB per sample while a chunk is prepared, plus its native results.
+MAX_CHUNK_SIZE = 100_000
+#: Threads of the native batch runner.
+MAX_THREADS = 1024
+#: Size of a sweep spec file or a base parameter file [bytes].
+MAX_SPEC_BYTES = 2**20
+_MAX_NAME = 200  # a longer parameter name is unknown (and too long to suggest a close match)
+_MAX_SEED = 2**128
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxstring, _SHORT.maxother, _SHORT.maxlist, _SHORT.maxdict = 3, 80, 80, 8, 8
 
 
 class SweepSpecError(ParameterError):
@@ -77,9 +105,21 @@ class SweepSpecError(ParameterError):
     offending part of the spec (``"n"``, ``"parameters.clutch.max_clamp_load"``, ...).
     """
 
+    def __init__(self, field: str, value: Any, allowed: str, unit: str = ""):
+        # the value as given can be huge or nested thousands deep: never repr it whole
+        super().__init__(field, None, allowed, unit)
+        self.value = value
+        self.args = (f"{field} = {_SHORT.repr(value)}{' ' + unit if unit else ''}: {allowed}",)
+
 
 class SweepError(RuntimeError):
-    """A sweep cannot start or continue (for example its output folder holds another sweep)."""
+    """A sweep cannot start or continue (for example its output folder holds another sweep,
+    or another process is writing into it)."""
+
+
+class SweepWarning(UserWarning):
+    """Something in a sweep's output folder was repaired: a stale lock taken over, a damaged
+    or foreign chunk file moved aside to be redone."""
 
 
 # ---- distributions -------------------------------------------------------------------------
@@ -240,11 +280,14 @@ class Choice(Distribution):
     weights: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
-        if isinstance(self.values, (str, bytes)) or not isinstance(self.values, Iterable):
+        if isinstance(self.values, (str, bytes, Mapping)) or not isinstance(self.values, Iterable):
             raise SweepSpecError("choice.values", self.values, "must be a list of values")
         values = tuple(self.values)
         if not values:
             raise SweepSpecError("choice.values", values, "must hold at least one value")
+        if len(values) > MAX_LEVELS:
+            raise SweepSpecError("choice.values", values, f"holds {len(values)} values; at most "
+                                 f"{MAX_LEVELS} are allowed")
         if all(isinstance(v, str) for v in values):
             numeric = False
         elif all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
@@ -258,6 +301,8 @@ class Choice(Distribution):
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "numeric", numeric)
         if self.weights is not None:
+            if isinstance(self.weights, (str, bytes, Mapping)) or not isinstance(self.weights, Iterable):
+                raise SweepSpecError("choice.weights", self.weights, "must be a list of numbers > 0")
             w = tuple(_number("choice.weights", x, "positive") for x in self.weights)
             if len(w) != len(values):
                 raise SweepSpecError("choice.weights", self.weights,
@@ -312,7 +357,7 @@ def distribution_from_dict(d: Mapping[str, Any], where: str = "distribution") ->
     if not isinstance(d, Mapping):
         raise SweepSpecError(where, d, "must be a table with a 'dist' key")
     kind = d.get("dist")
-    if kind not in _DISTS:
+    if not isinstance(kind, str) or kind not in _DISTS:
         raise SweepSpecError(f"{where}.dist", kind,
                              "must be one of normal, truncnormal, uniform, lognormal, choice")
     cls = _DISTS[kind]
@@ -343,20 +388,26 @@ class CorrelatedGroup:
     correlation: tuple[tuple[float, ...], ...]
 
     def __post_init__(self) -> None:
-        names = tuple(self.names) if not isinstance(self.names, str) else (self.names,)
+        if isinstance(self.names, str):
+            names: tuple[Any, ...] = (self.names,)
+        elif isinstance(self.names, (list, tuple)):
+            names = tuple(self.names)
+        else:
+            raise SweepSpecError("correlated.names", self.names, "must be a list of parameter names")
+        if not all(isinstance(nm, str) for nm in names):
+            raise SweepSpecError("correlated.names", names, "must be a list of parameter names")
         if len(names) < 2:
             raise SweepSpecError("correlated.names", names, "must name at least two parameters")
         if len(set(names)) != len(names):
             raise SweepSpecError("correlated.names", names, "must not repeat a parameter")
-        try:
-            c = np.array(self.correlation, dtype=float)
-        except (TypeError, ValueError):
-            raise SweepSpecError("correlated.correlation", self.correlation,
-                                 "must be a square matrix of numbers") from None
         k = len(names)
-        if c.shape != (k, k):
-            raise SweepSpecError("correlated.correlation", self.correlation,
-                                 f"must be a {k} x {k} matrix (one row per name)")
+        rows = self.correlation
+        # entry by entry: numpy would take "0.5" and true as numbers
+        if not isinstance(rows, (list, tuple, np.ndarray)) or len(rows) != k or not all(
+                isinstance(r, (list, tuple, np.ndarray)) and len(r) == k for r in rows):
+            raise SweepSpecError("correlated.correlation", rows,
+                                 f"must be a {k} x {k} matrix of numbers (one row per name)")
+        c = np.array([[_number("correlated.correlation", x, "notnan") for x in r] for r in rows])
         if not np.isfinite(c).all() or not np.allclose(c, c.T, atol=1e-12, rtol=0):
             raise SweepSpecError("correlated.correlation", self.correlation,
                                  "must be finite and symmetric")
@@ -399,11 +450,14 @@ def _leaf_names(obj: Any, prefix: str = "") -> list[str]:
 def _resolve(base: ClutchParameters, name: str) -> Any:
     """The base value of a swept name; a :class:`SweepSpecError` if it names nothing."""
     where = f"parameters.{name}"
+    if len(name) > _MAX_NAME:
+        raise SweepSpecError(f"parameters.{name[:40]}...", name, f"unknown parameter (names are "
+                             f"at most {_MAX_NAME} characters; see `clutchjudder params`)")
     m = _INDEXED.match(name)
     path = m["path"] if m else name
     try:
         value = base.get(path)
-    except ParameterError:
+    except (ParameterError, TypeError, ValueError, KeyError, AttributeError):
         close = difflib.get_close_matches(name, _leaf_names(base), n=3, cutoff=0.6)
         hint = f"; did you mean {', '.join(close)}?" if close else \
             " (names are dotted, as in 'clutch.max_clamp_load'; see `clutchjudder params`)"
@@ -446,6 +500,53 @@ def apply_values(base: ClutchParameters, values: Mapping[str, Any]) -> ClutchPar
 
 
 # ---- the specification ---------------------------------------------------------------------
+def _check_fixed(base: ClutchParameters, name: str, v: Any) -> None:
+    """A ``base.set`` value must have its parameter's type: a number for a number (not a
+    string or a boolean), true/false for a switch, text for text, a list for a tuple."""
+    where = f"base.set.{name}"
+    current = _resolve(base, name) if name != "lining" else base.lining
+    if name == "lining":
+        if not isinstance(v, str):
+            raise SweepSpecError(where, v, "must be a lining name")
+        return
+    if isinstance(current, bool):
+        ok, what = isinstance(v, bool), "true or false"
+    elif isinstance(current, (int, float)):
+        ok, what = isinstance(v, (int, float)) and not isinstance(v, bool), "a number"
+    elif isinstance(current, str):
+        ok, what = isinstance(v, str), "a string"
+    else:
+        ok, what = True, ""
+    if not ok:
+        raise SweepSpecError(where, v, f"must be {what}")
+
+
+def _read_limited(path: Path, where: str) -> bytes:
+    """The bytes of a regular file of at most :data:`MAX_SPEC_BYTES` (a device such as
+    /dev/zero, a folder or a huge file is refused before it is read)."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise SweepSpecError(where, str(path), "file not found") from None
+    except OSError as e:
+        raise SweepSpecError(where, str(path), f"cannot be read: {e.strerror or e}") from None
+    import stat
+
+    if not stat.S_ISREG(st.st_mode):
+        raise SweepSpecError(where, str(path), "is not a regular file")
+    if st.st_size > MAX_SPEC_BYTES:
+        raise SweepSpecError(where, str(path), f"is {st.st_size} bytes; at most {MAX_SPEC_BYTES} "
+                             "are allowed")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_SPEC_BYTES + 1)
+    except OSError as e:
+        raise SweepSpecError(where, str(path), f"cannot be read: {e.strerror or e}") from None
+    if len(data) > MAX_SPEC_BYTES:  # grew while read
+        raise SweepSpecError(where, str(path), f"is larger than {MAX_SPEC_BYTES} bytes")
+    return data
+
+
 def _base_from_dict(d: Any, root: Path | None) -> ClutchParameters:
     if d is None:
         return paper_parameters()
@@ -461,17 +562,30 @@ def _base_from_dict(d: Any, root: Path | None) -> ClutchParameters:
     sources = [k for k in ("preset", "file", "parameters") if k in d]
     if len(sources) > 1:
         raise SweepSpecError("base", dict(d), f"give one of preset, file or parameters, not {sources}")
+    for key in ("preset", "lining", "stiffness_reading", "file"):
+        if key in d and not isinstance(d[key], str):
+            raise SweepSpecError(f"base.{key}", d[key], "must be a string")
+    for key, what in (("parameters", "a table of parameter groups"),
+                      ("set", "a table of dotted name = value")):
+        if key in d and not isinstance(d[key], Mapping):
+            raise SweepSpecError(f"base.{key}", d[key], f"must be {what}")
+    source = "base." + (sources[0] if sources else "preset")
     try:
         if "file" in d:
+            import tomllib
+
             from .fileio import load_parameters
 
             path = Path(d["file"])
             if not path.is_absolute() and root is not None:
                 path = root / path
+            _read_limited(path, "base.file")
             try:
                 base = load_parameters(path)
             except FileNotFoundError:
                 raise SweepSpecError("base.file", str(d["file"]), f"file not found: {path}") from None
+            except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+                raise SweepSpecError("base.file", str(d["file"]), f"not valid TOML: {e}") from None
             if "stiffness_reading" in d:
                 raise SweepSpecError("base.stiffness_reading", d["stiffness_reading"],
                                      "applies to the paper preset; a parameter file sets its own")
@@ -485,15 +599,19 @@ def _base_from_dict(d: Any, root: Path | None) -> ClutchParameters:
                 raise SweepSpecError("base.preset", preset, "must be 'paper'")
             base = paper_parameters(d.get("lining", "A"), d.get("stiffness_reading", "paper-7hz"))
         fixed = d.get("set", {})
-        if not isinstance(fixed, Mapping):
-            raise SweepSpecError("base.set", fixed, "must be a table of dotted name = value")
-        for name in fixed:
-            _resolve(base, name)
+        source = "base.set"
+        for name, v in fixed.items():
+            _check_fixed(base, name, v)
         return apply_values(base, fixed)
     except SweepSpecError:
         raise
     except ParameterError as e:
         raise SweepSpecError(f"base.{e.field}", e.value, e.allowed, e.unit) from None
+    except RecursionError:
+        raise SweepSpecError(source, "...", "is nested too deeply") from None
+    except (TypeError, ValueError, KeyError, AttributeError) as e:  # a wrongly shaped table
+        raise SweepSpecError(source, e.args[0] if e.args else None,
+                             f"is malformed ({type(e).__name__}: {e})") from None
 
 
 @dataclass(frozen=True)
@@ -540,10 +658,11 @@ class SweepSpec:
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         if not isinstance(self.name, str) or not self.name:
             raise SweepSpecError("name", self.name, "must be a non-empty string")
-        if self.design not in DESIGNS:
+        if not isinstance(self.design, str) or self.design not in DESIGNS:
             raise SweepSpecError("design", self.design, f"must be one of {list(DESIGNS)}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise SweepSpecError("seed", self.seed, "must be an integer >= 0")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or \
+                not 0 <= self.seed < _MAX_SEED:
+            raise SweepSpecError("seed", self.seed, "must be an integer >= 0 and < 2**128")
         put("seed", int(self.seed))
         put("base", paper_parameters() if self.base is None else self.base)
         if not isinstance(self.base, ClutchParameters):
@@ -594,21 +713,27 @@ class SweepSpec:
 
     def _check_levels(self) -> None:
         lv = self.levels
+        bad = lambda v: isinstance(v, bool) or not isinstance(v, (int, np.integer)) or \
+            not 1 <= v <= MAX_LEVELS  # noqa: E731
         if isinstance(lv, Mapping):
             for k, v in lv.items():
                 if k not in self.parameters:
                     raise SweepSpecError(f"levels.{k}", v, "names no swept parameter")
-                if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                    raise SweepSpecError(f"levels.{k}", v, "must be an integer >= 1")
+                if bad(v):
+                    raise SweepSpecError(f"levels.{k}", v, f"must be an integer in [1, {MAX_LEVELS}]")
             object.__setattr__(self, "levels", {k: int(v) for k, v in lv.items()})
-        elif isinstance(lv, bool) or not isinstance(lv, (int, np.integer)) or lv < 1:
-            raise SweepSpecError("levels", lv, "must be an integer >= 1 or a table name = levels")
+        elif bad(lv):
+            raise SweepSpecError("levels", lv, f"must be an integer in [1, {MAX_LEVELS}] or a table "
+                                 "name = levels")
         else:
             object.__setattr__(self, "levels", int(lv))
 
     def _check_correlated(self) -> None:
         groups = []
         seen: dict[str, int] = {}
+        if not isinstance(self.correlated, (list, tuple)):
+            raise SweepSpecError("correlated", self.correlated,
+                                 "must be a list of tables {names, correlation}")
         for g in self.correlated:
             if isinstance(g, Mapping):
                 extra = sorted(set(g) - {"names", "correlation"})
@@ -635,18 +760,38 @@ class SweepSpec:
 
     def _check_n(self) -> None:
         n = self.n
+        allowed = f"must be an integer >= 1 and <= {MAX_SAMPLES:,}"
         if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer))):
-            raise SweepSpecError("n", n, "must be an integer >= 1")
+            raise SweepSpecError("n", n, allowed)
         if self.design == "factorial":
-            total = math.prod(len(lv) for lv in self._factorial_levels())
+            # the level counts, not the levels: nothing is allocated for a huge design
+            counts = [len(d.values) if isinstance(d, Choice) else self._level_count(nm)
+                      for nm, d in self.parameters.items()]
+            total = math.prod(counts)
+            if total > MAX_SAMPLES:
+                raise SweepSpecError("levels", self.levels, f"give {total:.3g} samples (the product "
+                                     f"of the levels {counts}); at most {MAX_SAMPLES:,} are allowed")
             if n is not None and n != total:
                 raise SweepSpecError("n", n, f"a full-factorial design has {total} samples (the "
                                      "product of the levels); leave n out or set it to that")
             object.__setattr__(self, "n", total)
             return
-        if n is None or n < 1:
-            raise SweepSpecError("n", n, "must be an integer >= 1")
+        if n is None or not 1 <= n <= MAX_SAMPLES:
+            raise SweepSpecError("n", n, allowed)
         object.__setattr__(self, "n", int(n))
+        if self.n_samples > MAX_SAMPLES:  # saltelli: N (2d + 2) rows
+            raise SweepSpecError("n", n, f"gives {self.n_samples:.3g} rows ({self.design}); at most "
+                                 f"{MAX_SAMPLES:,} are allowed")
+        if self.design in ("lhs", "saltelli"):
+            # generated whole (a Latin hypercube's strata and Saltelli's matrices need every row)
+            values = self.n_samples * len(self.parameters)
+            if values > MAX_DESIGN_VALUES:
+                est = values * _DESIGN_BYTES_PER_VALUE / 2**30
+                raise SweepSpecError("n", n, f"a {self.design} design is generated whole: "
+                                     f"{self.n_samples} rows x {len(self.parameters)} parameters "
+                                     f"would need about {est:.3g} GiB; at most {MAX_DESIGN_VALUES} "
+                                     "values (about 1 GiB) are allowed; use the sobol or random "
+                                     "design (generated chunk by chunk) for more")
         if self.design == "saltelli":
             try:
                 import SALib  # noqa: F401
@@ -657,14 +802,24 @@ class SweepSpec:
                           f"for n a power of 2 (n = {n})", stacklevel=3)
 
     def _check_report(self) -> None:
+        if self.report is not None and not isinstance(self.report, Mapping):
+            raise SweepSpecError("report", self.report, "must be a table (metric, threshold, above, "
+                                 "confidence, method)")
         rep = dict(self.report or {})
         allowed = {"metric", "threshold", "above", "confidence", "method"}
         extra = sorted(set(rep) - allowed)
         if extra:
             raise SweepSpecError(f"report.{extra[0]}", rep[extra[0]],
                                  f"unknown key; allowed: {sorted(allowed)}")
-        if "metric" in rep and not isinstance(rep["metric"], str):
-            raise SweepSpecError("report.metric", rep["metric"], "must be a metric name")
+        if "metric" in rep:
+            # checked here, not when the report is written after the whole sweep has run
+            known = [*_metric_names(), "steps"]
+            m = rep["metric"]
+            if not isinstance(m, str) or m not in known:
+                close = difflib.get_close_matches(m, known, n=3, cutoff=0.6) \
+                    if isinstance(m, str) and len(m) <= _MAX_NAME else []
+                hint = f"; did you mean {', '.join(close)}?" if close else f"; one of {known}"
+                raise SweepSpecError("report.metric", m, f"must be a metric name{hint}")
         if "threshold" in rep:
             rep["threshold"] = _number("report.threshold", rep["threshold"])
         if "above" in rep and not isinstance(rep["above"], bool):
@@ -681,8 +836,11 @@ class SweepSpec:
     def _check_bounds(self) -> None:
         for name, dist in self.parameters.items():
             values = dist.check_values()
-            if self.design == "factorial":
-                values = values + list(self._levels_of(name, dist))
+            if self.design == "factorial" and not isinstance(dist, Choice):
+                # the outer levels: the others lie between them (a quantile function is
+                # monotonic), and a parameter's valid range given the base is an interval
+                lv = self._levels_of(name, dist)
+                values = values + [lv[0], lv[-1]]
             for v in values:
                 try:
                     apply_values(self.base, {name: v})
@@ -706,12 +864,16 @@ class SweepSpec:
             return self.n * (2 * d + 2 if self.second_order else d + 2)
         return self.n
 
+    def _level_count(self, name: str) -> int:
+        return self.levels.get(name, 3) if isinstance(self.levels, Mapping) else self.levels
+
     def _levels_of(self, name: str, dist: Distribution) -> list[Any]:
-        k = self.levels.get(name, 3) if isinstance(self.levels, Mapping) else self.levels
-        return dist.levels(k)
+        return dist.levels(self._level_count(name))
 
     def _factorial_levels(self) -> list[list[Any]]:
-        return [self._levels_of(nm, d) for nm, d in self.parameters.items()]
+        if "levels" not in self._cache:
+            self._cache["levels"] = [self._levels_of(nm, d) for nm, d in self.parameters.items()]
+        return self._cache["levels"]
 
     # ---- sampling --------------------------------------------------------------------------
     def unit_sample(self, start: int = 0, stop: int | None = None) -> np.ndarray:
@@ -833,7 +995,9 @@ class SweepSpec:
             correlated = [correlated]
         kwargs = {k: d[k] for k in ("name", "n", "seed", "design", "levels", "second_order", "report")
                   if k in d}
-        return cls(parameters=dict(params), base=base, correlated=tuple(correlated), **kwargs)
+        if isinstance(correlated, list):
+            correlated = tuple(correlated)
+        return cls(parameters=dict(params), base=base, correlated=correlated, **kwargs)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> SweepSpec:
@@ -841,10 +1005,23 @@ class SweepSpec:
         import tomllib
 
         path = Path(path)
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-        data.setdefault("name", path.stem)
-        return cls.from_dict(data, root=path.parent)
+        if path.is_dir():
+            raise IsADirectoryError(f"{path} is a directory")
+        if not path.exists():
+            raise FileNotFoundError(f"{path} not found")
+        data = _read_limited(path, "spec")
+        try:
+            table = tomllib.loads(data.decode("utf-8"))
+        except UnicodeDecodeError:
+            raise SweepSpecError("spec", str(path), "is not UTF-8 text (a TOML file)") from None
+        except RecursionError:
+            raise SweepSpecError("spec", str(path), "is nested too deeply (arrays or inline "
+                                 "tables hundreds of levels deep)") from None
+        table.setdefault("name", path.stem)
+        try:
+            return cls.from_dict(table, root=path.parent)
+        except RecursionError:
+            raise SweepSpecError("spec", str(path), "is nested too deeply") from None
 
     def fingerprint(self) -> str:
         """Canonical JSON of the spec: two specs with the same fingerprint give the same table."""
@@ -1003,94 +1180,401 @@ def _chunk_path(root: Path, start: int, stop: int) -> Path:
     return root / CHUNK_DIR / f"part-{start:012d}-{stop:012d}.parquet"
 
 
-def _done_ranges(root: Path) -> list[tuple[int, int]]:
+def _rows_fingerprint(spec_dict: Mapping[str, Any], metric_names: Sequence[str]) -> str:
+    """sha256 of what fixes a sweep's rows: its spec but the name and the report table (and a
+    random design's n: sample i depends on i alone), the metric columns and the format.
+    Stored in sweep.json and in every chunk file."""
+    import hashlib
+
+    d = json.loads(json.dumps(dict(spec_dict), allow_nan=True))
+    loose = {"name", "report"} | ({"n"} if d.get("design") == "random" else set())
+    key = {"format": FORMAT, "spec": {k: v for k, v in d.items() if k not in loose},
+           "metrics": list(metric_names)}
+    return hashlib.sha256(json.dumps(key, sort_keys=True, allow_nan=True).encode()).hexdigest()
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (best effort: not every platform can)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _write_chunk(root: Path, start: int, stop: int, table, fingerprint: str) -> None:
+    """Write a chunk atomically: a temporary file in the same folder, fsync, rename. A reader
+    or a resume sees the whole chunk or none of it."""
+    _, pq = _require_pyarrow()
+    final = _chunk_path(root, start, stop)
+    tmp = final.with_name(f".tmp-{uuid.uuid4().hex}.parquet")
+    table = table.replace_schema_metadata({_FP_KEY: fingerprint, _RANGE_KEY: f"{start}-{stop}"})
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, final)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise SweepError(f"cannot write {final}: {e.strerror or e}") from None
+    _fsync_dir(final.parent)
+
+
+def _check_chunk(path: Path, start: int, stop: int, fingerprint: str, schema,
+                 n_samples: int) -> str | None:
+    """Why a chunk file cannot be used (None if it can): its footer, fingerprint, columns,
+    row count and index column, which must be exactly start, ..., stop - 1."""
+    pa, pq = _require_pyarrow()
+    if not 0 <= start < stop <= n_samples:
+        return f"its range {start}-{stop} is not inside the sweep's 0-{n_samples}"
+    try:
+        with pq.ParquetFile(path) as pf:
+            meta = pf.schema_arrow.metadata or {}
+            if _FP_KEY not in meta:
+                return "has no sweep fingerprint (not written by this sweep)"
+            if meta[_FP_KEY] != fingerprint.encode():
+                return "was written by another sweep spec (its fingerprint differs)"
+            if not pf.schema_arrow.equals(schema):
+                return "has other columns than this sweep"
+            if pf.metadata.num_rows != stop - start:
+                return f"holds {pf.metadata.num_rows} rows, not {stop - start}"
+            index = pf.read(columns=["index"]).column("index").to_numpy()
+    except (OSError, ValueError, pa.ArrowException) as e:
+        return f"is unreadable ({type(e).__name__}: {e})"
+    if not np.array_equal(index, np.arange(start, stop)):
+        return f"its index column is not {start}..{stop - 1}"
+    return None
+
+
+def _set_aside(root: Path, path: Path, reason: str) -> None:
+    """Move a chunk that cannot be used to root/rejected/ (kept for a look, never read)."""
+    folder = root / REJECTED_DIR
+    folder.mkdir(exist_ok=True)
+    dest = folder / f"{path.stem}.{uuid.uuid4().hex[:8]}{path.suffix}"
+    os.replace(path, dest)
+    warnings.warn(f"{path} {reason}; moved to {dest}, its samples are run again",
+                  SweepWarning, stacklevel=5)
+
+
+def _scan_chunks(root: Path, fingerprint: str, schema, n_samples: int, *, repair: bool,
+                 cache: dict | None = None) -> list[tuple[int, int]]:
+    """The verified chunk ranges in ``root``, sorted and disjoint.
+
+    With ``repair`` (the lock holder, on resume): leftover temporary files are removed, a
+    bad chunk (unreadable, empty, truncated, wrong rows or index, another spec's) and one
+    that overlaps a kept chunk are moved aside with a :class:`SweepWarning`. Without it (a
+    reader): a :class:`SweepError` naming the file. ``cache`` remembers files already
+    verified (by inode, size and mtime) so a reader checks each file once.
+    """
     folder = root / CHUNK_DIR
     if not folder.is_dir():
         return []
-    ranges = []
+    found = []
     for p in folder.iterdir():
         m = _CHUNK_RE.match(p.name)
         if m:
-            ranges.append((int(m[1]), int(m[2])))
-        elif p.name.startswith(".tmp-"):
-            p.unlink(missing_ok=True)  # a chunk whose write was interrupted
-    ranges.sort()
-    for (a0, a1), (b0, _b1) in zip(ranges, ranges[1:], strict=False):
-        if b0 < a1:
-            raise SweepError(f"{folder}: chunk files {a0}-{a1} and {b0}-{_b1} overlap (two sweeps "
-                             "wrote into this folder at once?)")
-    return ranges
+            found.append((int(m[1]), -int(m[2]), p))  # the longest first at equal starts
+        elif repair and p.name.startswith(".tmp-"):
+            p.unlink(missing_ok=True)  # a write that was interrupted
+    if repair:
+        for p in root.glob(f".tmp-*-{META_FILE}"):
+            p.unlink(missing_ok=True)
+    found.sort()
+    kept: list[tuple[int, int, Path]] = []
+    for a, neg_b, p in found:
+        b = -neg_b
+        try:
+            st = p.stat()
+        except FileNotFoundError:  # moved aside by a resume since it was listed
+            continue
+        sig = (p.name, st.st_ino, st.st_size, st.st_mtime_ns)
+        reason = None if cache is not None and cache.get(sig) else \
+            _check_chunk(p, a, b, fingerprint, schema, n_samples)
+        if reason is None and kept and a < kept[-1][1]:
+            reason = f"overlaps {kept[-1][2].name} (written with another chunk size?)"
+        if reason is not None:
+            if not repair:
+                raise SweepError(f"{p} {reason}; resume the sweep (--resume) to redo it")
+            _set_aside(root, p, reason)
+            continue
+        if cache is not None:
+            cache[sig] = True
+        kept.append((a, b, p))
+    return [(a, b) for a, b, _ in kept]
 
 
-def _todo(done: list[tuple[int, int]], n: int, chunk: int) -> list[tuple[int, int]]:
-    """The ranges still to run, cut at multiples of ``chunk``."""
-    gaps, pos = [], 0
-    for a, b in done:
-        if a > pos:
-            gaps.append((pos, a))
-        pos = max(pos, b)
-    if pos < n:
-        gaps.append((pos, n))
-    out = []
-    for a, b in gaps:
-        s = a
-        while s < b:
-            e = min(b, (s // chunk + 1) * chunk)
-            out.append((s, e))
+def _todo(done: list[tuple[int, int]], n: int, chunk: int) -> Iterator[tuple[int, int]]:
+    """The ranges still to run, cut at multiples of ``chunk``; generated as they are
+    needed (a sweep of 1e9 samples does not hold 1e6 ranges)."""
+    pos = 0
+    for a, b in [*done, (n, n)]:
+        s = pos
+        while s < a:
+            e = min(a, (s // chunk + 1) * chunk)
+            yield s, e
             s = e
-    return out
+        pos = max(pos, b)
 
 
-def _write_meta(root: Path, spec: SweepSpec, metric_names: Sequence[str]) -> None:
+def _write_meta(root: Path, spec: SweepSpec, metric_names: Sequence[str], fingerprint: str) -> None:
     from . import __version__
 
-    meta = {"format": FORMAT, "spec": spec.to_dict(), "n_samples": spec.n_samples,
-            "inputs": list(spec.names), "metrics": list(metric_names),
+    meta = {"format": FORMAT, "spec": spec.to_dict(), "fingerprint": fingerprint,
+            "n_samples": spec.n_samples, "inputs": list(spec.names), "metrics": list(metric_names),
             "clutchjudder": __version__, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     tmp = root / f".tmp-{uuid.uuid4().hex}-{META_FILE}"
-    tmp.write_text(json.dumps(meta, indent=1, allow_nan=True) + "\n")
-    os.replace(tmp, root / META_FILE)
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(json.dumps(meta, indent=1, allow_nan=True) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, root / META_FILE)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise SweepError(f"cannot write {root / META_FILE}: {e.strerror or e}") from None
+    _fsync_dir(root)
 
 
 def _read_meta(root: Path) -> dict[str, Any]:
+    path = Path(root) / META_FILE
     try:
-        meta = json.loads((Path(root) / META_FILE).read_text())
+        if path.stat().st_size > MAX_SPEC_BYTES + 2**20:
+            raise SweepError(f"{path} is too large to be a sweep's {META_FILE}")
+        meta = json.loads(path.read_text())
     except FileNotFoundError:
         raise SweepError(f"{root}: no {META_FILE}; not a sweep output folder") from None
-    if meta.get("format") != FORMAT:
-        raise SweepError(f"{root}: unknown sweep format {meta.get('format')!r}")
+    except (OSError, ValueError, RecursionError) as e:
+        raise SweepError(f"{path} is unreadable ({type(e).__name__}: {e})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        got = meta.get("format") if isinstance(meta, dict) else None
+        hint = " (written by an older clutchjudder without chunk fingerprints: run the sweep " \
+            "again into a new folder)" if got == "clutchjudder-sweep/1" else ""
+        raise SweepError(f"{path}: unknown sweep format {got!r}{hint}")
+    for key in ("spec", "fingerprint", "metrics"):
+        if key not in meta:
+            raise SweepError(f"{path} has no {key!r}; not a complete {META_FILE}")
     return meta
 
 
-def _prepare_out(root: Path, spec: SweepSpec, resume: bool, metric_names: Sequence[str]) -> list:
-    root.mkdir(parents=True, exist_ok=True)
-    (root / CHUNK_DIR).mkdir(exist_ok=True)
+def _meta_spec(root: Path, meta: Mapping[str, Any]) -> SweepSpec:
+    """The spec stored in ``sweep.json``, checked against the fingerprint stored beside it."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # its warnings were shown when the sweep started
+            spec = SweepSpec.from_dict(meta["spec"])
+    except (ParameterError, TypeError, ValueError) as e:
+        raise SweepError(f"{root / META_FILE}: its spec is invalid ({e})") from None
+    if _rows_fingerprint(spec.to_dict(), meta["metrics"]) != meta["fingerprint"]:
+        raise SweepError(f"{root / META_FILE}: its fingerprint does not match its spec (edited, "
+                         "or written by another clutchjudder version)")
+    return spec
+
+
+def _prepare_out(root: Path, spec: SweepSpec, resume: bool, metric_names: Sequence[str],
+                 fingerprint: str, schema) -> list[tuple[int, int]]:
+    """Check (or write) sweep.json and verify the chunks; runs under the folder's lock."""
     if (root / META_FILE).exists():
         if not resume:
             raise SweepError(f"{root} already holds a sweep; resume it (resume=True, --resume) or "
                              "write to a new folder")
         stored = _read_meta(root)
-        mine = json.loads(json.dumps(spec.to_dict(), allow_nan=True))
-        # the name and the report defaults do not change the samples; a random design may
-        # also grow (sample i depends on i alone, so the first n are the same)
-        loose = {"name", "report"} | ({"n"} if spec.design == "random" else set())
-        strip = lambda d: {k: v for k, v in d.items() if k not in loose}  # noqa: E731
-        old_n = stored["spec"].get("n")
-        if strip(stored["spec"]) != strip(mine):
+        old = _meta_spec(root, stored)
+        if list(stored["metrics"]) != list(metric_names):
+            raise SweepError(f"{root} was written with other metrics {stored['metrics']}")
+        if stored["fingerprint"] != fingerprint:
             raise SweepError(f"{root} holds a different sweep (its {META_FILE} spec differs); it "
                              "cannot be resumed with this spec")
-        if spec.design == "random" and spec.n < old_n:
-            raise SweepError(f"{root} holds {old_n} samples of this sweep; a resumed random sweep "
+        if spec.design == "random" and spec.n < old.n:
+            raise SweepError(f"{root} holds {old.n} samples of this sweep; a resumed random sweep "
                              f"may grow but not shrink (n = {spec.n})")
-        if list(stored.get("metrics", [])) != list(metric_names):
-            raise SweepError(f"{root} was written with other metrics {stored.get('metrics')}")
-        if stored["spec"] != mine:
-            _write_meta(root, spec, metric_names)
+        if stored["spec"] != json.loads(json.dumps(spec.to_dict(), allow_nan=True)):
+            _write_meta(root, spec, metric_names, fingerprint)  # a new name, report or n
     else:
-        if _done_ranges(root):
-            raise SweepError(f"{root}/{CHUNK_DIR} holds chunk files but no {META_FILE}")
-        _write_meta(root, spec, metric_names)
-    return _done_ranges(root)
+        if any(_CHUNK_RE.match(p.name) for p in (root / CHUNK_DIR).iterdir()):
+            raise SweepError(f"{root / CHUNK_DIR} holds chunk files but there is no {META_FILE}")
+        _write_meta(root, spec, metric_names, fingerprint)
+    return _scan_chunks(root, fingerprint, schema, spec.n_samples, repair=True)
+
+
+# ---- the folder lock -----------------------------------------------------------------------
+def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs on this host (a zombie, killed but not reaped, does not)."""
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    except (OverflowError, ValueError):
+        return False
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in ("Z", "X")
+
+
+def _lock_owner(text: str) -> dict[str, Any] | None:
+    try:
+        info = json.loads(text)
+    except ValueError:
+        return None
+    if not isinstance(info, dict) or not isinstance(info.get("pid"), int) or \
+            isinstance(info.get("pid"), bool) or not isinstance(info.get("host"), str):
+        return None
+    return info
+
+
+def _describe_owner(info: Mapping[str, Any] | None) -> str:
+    if info is None:
+        return "another process"
+    return f"pid {info['pid']} on {info['host']}, started {info.get('started', '?')}"
+
+
+class _FolderLock:
+    """An exclusive lock on a sweep folder, held for the whole run.
+
+    ``fcntl.flock`` on ``root/sweep.lock`` decides who wins (the kernel lets one process
+    have it and drops it when that process dies, however it dies); the file records the
+    owner's pid, host and start time for the message a second sweep gets, and so that a
+    lock file left by a dead process is reported when it is taken over. Where flock is not
+    available the recorded pid alone decides.
+    """
+
+    def __init__(self, path: Path, fd: int):
+        self.path, self.fd = path, fd
+
+    @classmethod
+    def acquire(cls, root: Path) -> _FolderLock:
+        path = root / LOCK_FILE
+        host = _hostname()
+        for _ in range(100):
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as e:
+                raise SweepError(f"cannot write to the output folder {root}: "
+                                 f"{e.strerror or e}") from None
+            flocked = True
+            try:
+                import fcntl
+
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except (BlockingIOError, PermissionError):
+                os.close(fd)
+                raise SweepError(cls._held_message(root, path)) from None
+            except (ImportError, OSError):  # no flock here: the recorded pid decides
+                flocked = False
+            # the previous owner unlinks the file on release: if it did so between our open
+            # and our flock, we hold a lock on a file nobody else will open; start again
+            try:
+                same = os.stat(path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:
+                os.close(fd)
+                continue
+            lock = cls(path, fd)
+            try:
+                lock._take_over(root, host, flocked)
+                lock._write_owner(host)
+            except BaseException:
+                os.close(fd)
+                raise
+            return lock
+        raise SweepError(f"could not lock {path}: it keeps being replaced")
+
+    @staticmethod
+    def _held_message(root: Path, path: Path) -> str:
+        # the winner writes its pid just after it locks: wait briefly for it, so the message
+        # names the process that holds the lock rather than a dead one before it
+        info = None
+        for _ in range(20):
+            try:
+                info = _lock_owner(path.read_text())
+            except OSError:
+                info = None
+            if info is not None and (info.get("host") != _hostname() or _pid_alive(info["pid"])):
+                break
+            time.sleep(0.025)
+        return (f"{root} is locked by another sweep ({_describe_owner(info)}; lock file {path}); "
+                "wait for it to finish or write to another folder")
+
+    def _take_over(self, root: Path, host: str, flocked: bool) -> None:
+        text = os.pread(self.fd, 4096, 0).decode("utf-8", "replace")
+        if not text.strip():
+            return
+        info = _lock_owner(text)
+        if info is None:
+            warnings.warn(f"{self.path} was unreadable; taking the lock over", SweepWarning,
+                          stacklevel=4)
+            return
+        if info["host"] != host:
+            # a process on another machine: flock may not reach across a network file system
+            # and its pid cannot be checked from here
+            raise SweepError(f"{root} is locked by a sweep on another host "
+                             f"({_describe_owner(info)}); if it is no longer running, delete "
+                             f"{self.path}")
+        if _pid_alive(info["pid"]) and info["pid"] != os.getpid():
+            if not flocked:
+                raise SweepError(f"{root} is locked by another sweep ({_describe_owner(info)}; "
+                                 f"lock file {self.path}); wait for it to finish or write to "
+                                 "another folder")
+            warnings.warn(f"{self.path} names pid {info['pid']}, which runs but does not hold the "
+                          "lock (its pid was reused); taking the lock over", SweepWarning,
+                          stacklevel=4)
+        else:
+            warnings.warn(f"taking over the stale lock {self.path} of {_describe_owner(info)}, "
+                          "which is no longer running", SweepWarning, stacklevel=4)
+
+    def _write_owner(self, host: str) -> None:
+        info = {"pid": os.getpid(), "host": host, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                "started_unix": time.time()}
+        data = (json.dumps(info) + "\n").encode()
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, data, 0)
+        os.fsync(self.fd)
+
+    def release(self) -> None:
+        """Remove the lock file, then drop the lock (a process waiting on the old file sees
+        it was replaced and opens the new one)."""
+        try:
+            if os.stat(self.path).st_ino == os.fstat(self.fd).st_ino:
+                os.unlink(self.path)
+        except OSError:
+            pass
+        finally:
+            os.close(self.fd)
+
+
+def _hostname() -> str:
+    import socket
+
+    return socket.gethostname()
+
+
+def _open_out(out: str | Path) -> Path:
+    """The output folder, created; a one-line :class:`SweepError` if it cannot be."""
+    root = Path(out)
+    if root.exists() and not root.is_dir():
+        raise SweepError(f"the output folder {root} is a file, not a folder")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        (root / CHUNK_DIR).mkdir(exist_ok=True)
+    except OSError as e:
+        raise SweepError(f"cannot create the output folder {root}: {e.strerror or e}") from None
+    if not os.access(root, os.W_OK) or not os.access(root / CHUNK_DIR, os.W_OK):
+        raise SweepError(f"cannot write to the output folder {root}")
+    return root
 
 
 # ---- progress ------------------------------------------------------------------------------
@@ -1127,11 +1611,11 @@ def _as_spec(spec: SweepSpec | Mapping[str, Any] | str | Path) -> SweepSpec:
     raise TypeError(f"spec must be a SweepSpec, a dict or a TOML path, not {type(spec).__name__}")
 
 
-def _positive_int(name: str, v: Any) -> int | None:
+def _bounded_int(name: str, v: Any, high: int, low: int = 1) -> int | None:
     if v is None:
         return None
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-        raise ValueError(f"{name} must be an integer >= 1, not {v!r}")
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not low <= v <= high:
+        raise ParameterError(name, v, f"must be an integer >= {low} and <= {high:,}")
     return int(v)
 
 
@@ -1168,34 +1652,53 @@ def sweep(
     - ``progress``: a tqdm bar on stderr (samples/s, time left); default: when stderr is a
       terminal. ``callback(done, total)`` is called after every finished chunk.
     - ``retries``: how often Dask retries a chunk whose task raised.
+
+    The output folder is locked for the whole run (``sweep.lock``, see :class:`_FolderLock`):
+    a second sweep into it fails at once with a :class:`SweepError`. On resume every chunk
+    file is verified (footer, fingerprint, columns, rows, index); a bad one is moved to
+    ``rejected/`` with a :class:`SweepWarning` and run again.
     """
     spec = _as_spec(spec)
     if backend not in ("threads", "dask"):
         raise ValueError(f"backend must be 'threads' or 'dask', not {backend!r}")
-    threads = _positive_int("threads", threads)
-    chunk = _positive_int("chunk_size", chunk_size) or default_chunk_size(spec.n_samples)
+    threads = _bounded_int("threads", threads, MAX_THREADS)
+    chunk = _bounded_int("chunk_size", chunk_size, MAX_CHUNK_SIZE) or default_chunk_size(spec.n_samples)
+    retries = _bounded_int("retries", retries, 100, low=0)
     if client is not None and backend != "dask":
         raise ValueError("a client is used with backend='dask'")
     if resume and out is None:
         raise ValueError("resume needs the output folder of the sweep (out=...)")
     metric_names = _metric_names()
     schema = _schema(spec, metric_names)
-    root = Path(out) if out is not None else None
-    done = _prepare_out(root, spec, resume, metric_names) if root is not None else []
-    todo = _todo(done, spec.n_samples, chunk)
-    n_done = spec.n_samples - sum(b - a for a, b in todo)
+    fingerprint = _rows_fingerprint(spec.to_dict(), metric_names)
+    root = _open_out(out) if out is not None else None
+    lock = _FolderLock.acquire(root) if root is not None else None
+    try:
+        done = _prepare_out(root, spec, resume, metric_names, fingerprint, schema) \
+            if root is not None else []
+        n_done = sum(b - a for a, b in done)
+        elapsed, table = _run(spec, _todo(done, spec.n_samples, chunk), n_done, root, schema,
+                              fingerprint, backend, threads, client, retries, progress, callback)
+    finally:
+        if lock is not None:
+            lock.release()
+    return SweepResult(spec, path=root, table=table, elapsed_s=elapsed,
+                       n_run=spec.n_samples - n_done, fingerprint=fingerprint,
+                       metric_names=metric_names)
+
+
+def _run(spec: SweepSpec, todo: Iterator[tuple[int, int]], n_done: int, root: Path | None,
+         schema, fingerprint: str, backend: str, threads: int | None, client: Any, retries: int,
+         progress: bool | None, callback: Callable[[int, int], Any] | None):
+    """Run the ranges ``todo``; returns the wall time [s] and, without a folder, the table."""
     memory: dict[int, Any] = {}
     bar = _progress_bar(spec.n_samples, n_done, progress, spec.name)
     state = {"done": n_done}
-    _, pq = _require_pyarrow()
 
     def finish(start: int, stop: int, values: Mapping[str, np.ndarray], res: Mapping[str, Any]) -> None:
         table = _chunk_table(schema, start, stop, values, res)
         if root is not None:
-            final = _chunk_path(root, start, stop)
-            tmp = final.with_name(f".tmp-{uuid.uuid4().hex}.parquet")
-            pq.write_table(table, tmp, compression="zstd")
-            os.replace(tmp, final)
+            _write_chunk(root, start, stop, table, fingerprint)
         else:
             memory[start] = table
         state["done"] += stop - start
@@ -1216,17 +1719,15 @@ def sweep(
     if root is None:
         pa, _ = _require_pyarrow()
         table = pa.concat_tables([memory[k] for k in sorted(memory)]) if memory else schema.empty_table()
-    return SweepResult(spec, path=root, table=table, elapsed_s=elapsed,
-                       n_run=spec.n_samples - n_done)
+    return elapsed, table
 
 
-def _run_threads(spec: SweepSpec, todo: list[tuple[int, int]], finish: Callable, threads: int) -> None:
+def _run_threads(spec: SweepSpec, todo: Iterator[tuple[int, int]], finish: Callable,
+                 threads: int) -> None:
     """Chunks one after another; the next chunk is sampled and prepared while the native
     runner (GIL released) works on the current one."""
     from concurrent.futures import ThreadPoolExecutor
 
-    if not todo:
-        return
     ex = ThreadPoolExecutor(1, thread_name_prefix="clutchjudder-sweep")
     try:
         pending = None
@@ -1237,7 +1738,8 @@ def _run_threads(spec: SweepSpec, todo: list[tuple[int, int]], finish: Callable,
             if pending is not None:
                 finish(*pending[0], pending[1], pending[2].result())
             pending = ((start, stop), values, fut)
-        finish(*pending[0], pending[1], pending[2].result())
+        if pending is not None:
+            finish(*pending[0], pending[1], pending[2].result())
     finally:
         ex.shutdown(wait=True, cancel_futures=True)
 
@@ -1258,7 +1760,7 @@ def _start_local_cluster():
     return distributed.Client(cluster), cluster
 
 
-def _run_dask(spec: SweepSpec, todo: list[tuple[int, int]], finish: Callable, client: Any,
+def _run_dask(spec: SweepSpec, todo: Iterator[tuple[int, int]], finish: Callable, client: Any,
               threads: int | None, retries: int) -> None:
     """Chunks as tasks on a Dask cluster, a bounded number in flight. A chunk whose task
     fails after its retries (or whose worker keeps dying) is split in two and resubmitted,
@@ -1268,8 +1770,10 @@ def _run_dask(spec: SweepSpec, todo: list[tuple[int, int]], finish: Callable, cl
     except ImportError:
         raise SweepError("the dask backend needs dask.distributed: pip install 'clutchjudder[dask]' "
                          "(or dask distributed)") from None
-    if not todo:
+    first = next(todo, None)
+    if first is None:  # nothing to run: no cluster started
         return
+    todo = itertools.chain([first], todo)
     own = None
     if client is None:
         client, cluster = _start_local_cluster()
@@ -1280,7 +1784,6 @@ def _run_dask(spec: SweepSpec, todo: list[tuple[int, int]], finish: Callable, cl
         token = uuid.uuid4().hex[:12]
         n_threads = sum(client.nthreads().values()) or 1
         max_in_flight = max(2, 2 * n_threads)
-        queue = list(reversed(todo))
         ac = distributed.as_completed()
 
         def submit(start: int, stop: int, values: dict[str, np.ndarray] | None = None) -> None:
@@ -1293,8 +1796,14 @@ def _run_dask(spec: SweepSpec, todo: list[tuple[int, int]], finish: Callable, cl
             futures[fut] = (start, stop, values)
             ac.add(fut)
 
-        while queue and len(futures) < max_in_flight:
-            submit(*queue.pop())
+        def fill() -> None:
+            while len(futures) < max_in_flight:
+                nxt = next(todo, None)
+                if nxt is None:
+                    return
+                submit(*nxt)
+
+        fill()
         for fut in ac:
             start, stop, values = futures.pop(fut)
             try:
@@ -1310,8 +1819,7 @@ def _run_dask(spec: SweepSpec, todo: list[tuple[int, int]], finish: Callable, cl
             finally:
                 fut.release()
             finish(start, stop, values, res)
-            while queue and len(futures) < max_in_flight:
-                submit(*queue.pop())
+            fill()
     finally:
         if futures:
             try:
@@ -1328,25 +1836,38 @@ class SweepResult:
     """The table of a sweep: one row per sample, ordered by index.
 
     Columns: ``index``, one per swept parameter (its dotted name), ``status`` (one of
-    :data:`STATUSES`), ``flag`` (``CV_SUCCESS``, the solver's flag name, ``ParameterError``...),
+    :data:`STATUSES`), ``flag`` (``SUCCESS``, the solver's flag name, ``ParameterError``...),
     ``message`` (the reason a sample failed, '' when ok), ``steps`` (integrator steps) and the
     metrics of :attr:`Result.metrics` as float64 (NaN where a sample failed; booleans as
     0/1). Backed by the output folder when the sweep had one (read on demand).
     """
 
     def __init__(self, spec: SweepSpec, *, path: Path | None = None, table: Any = None,
-                 elapsed_s: float | None = None, n_run: int | None = None):
+                 elapsed_s: float | None = None, n_run: int | None = None,
+                 fingerprint: str | None = None, metric_names: Sequence[str] | None = None):
         self.spec = spec
         self.path = Path(path) if path is not None else None
         self._table = table
         self.elapsed_s = elapsed_s
         self.n_run = n_run
+        self._metric_names = tuple(metric_names) if metric_names is not None else None
+        self._fingerprint = fingerprint
+        self._verified: dict[tuple, bool] = {}  # chunk files checked once (by inode, size, mtime)
 
     @classmethod
     def load(cls, path: str | Path) -> SweepResult:
-        """The result stored in a sweep's output folder (complete or not)."""
-        meta = _read_meta(Path(path))
-        return cls(SweepSpec.from_dict(meta["spec"]), path=Path(path))
+        """The result stored in a sweep's output folder (complete or not).
+
+        ``sweep.json`` must match its fingerprint and every chunk file must be a whole chunk
+        of this spec: otherwise a :class:`SweepError` names the file (resuming the sweep
+        moves a bad chunk aside and runs it again).
+        """
+        root = Path(path)
+        meta = _read_meta(root)
+        res = cls(_meta_spec(root, meta), path=root, fingerprint=meta["fingerprint"],
+                  metric_names=meta["metrics"])
+        res._ranges()  # verify every chunk now, not at the first read
+        return res
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -1354,15 +1875,25 @@ class SweepResult:
 
     @property
     def metric_names(self) -> tuple[str, ...]:
-        if self.path is not None:
-            return tuple(_read_meta(self.path)["metrics"])
-        return tuple(f.name for f in self._table.schema)[len(self.spec.names) + 5:]
+        if self._metric_names is None:
+            if self.path is not None:
+                self._metric_names = tuple(_read_meta(self.path)["metrics"])
+            else:
+                self._metric_names = tuple(f.name for f in self._table.schema)[len(self.spec.names) + 5:]
+        return self._metric_names
+
+    def _ranges(self) -> list[tuple[int, int]]:
+        """The verified chunk ranges of the folder (read again: a sweep may be running)."""
+        if self._fingerprint is None:
+            self._fingerprint = _rows_fingerprint(self.spec.to_dict(), self.metric_names)
+        return _scan_chunks(self.path, self._fingerprint, _schema(self.spec, self.metric_names),
+                            self.spec.n_samples, repair=False, cache=self._verified)
 
     @property
     def n_done(self) -> int:
         if self.path is None:
             return self._table.num_rows
-        return sum(b - a for a, b in _done_ranges(self.path))
+        return sum(b - a for a, b in self._ranges())
 
     @property
     def complete(self) -> bool:
@@ -1373,7 +1904,7 @@ class SweepResult:
         pa, pq = _require_pyarrow()
         if self.path is None:
             return self._table if columns is None else self._table.select(list(columns))
-        files = [_chunk_path(self.path, a, b) for a, b in _done_ranges(self.path)]
+        files = [_chunk_path(self.path, a, b) for a, b in self._ranges()]
         cols = None if columns is None else list(columns)
         if not files:
             return _schema(self.spec, self.metric_names).empty_table() if cols is None else \

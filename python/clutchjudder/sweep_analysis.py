@@ -156,6 +156,9 @@ def probability(result: Any, metric: str, threshold: float, *, above: bool = Tru
         raise ValueError(f"failed must be 'exclude' or 'count', not {failed!r}")
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must be in (0, 1), not {confidence!r}")
+    if isinstance(threshold, bool) or not isinstance(threshold, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(threshold):
+        raise ValueError(f"threshold must be a finite number, not {threshold!r}")
     df = _frame(result, ["status", metric])
     if metric not in df.columns:
         raise KeyError(f"no metric {metric!r} in the sweep")
