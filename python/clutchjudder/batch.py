@@ -74,10 +74,13 @@ def _check_memory(rows: int, stride: int, threads_used: int, n: int, threads: in
 
 def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = None,
               trace_rate_hz: float | None = None) -> BatchResult:
-    """Simulate every parameter set; ``threads`` defaults to the machine's cores.
+    """Simulate every parameter set; ``threads`` (an integer 1 to 256) defaults to the
+    machine's cores.
 
     Samples with different solver options are run in separate native batches. With
-    ``trace_rate_hz``, every sample's output rows decimated to about that rate are returned.
+    ``trace_rate_hz`` [Hz] (finite, > 0), every sample's output rows decimated to about that
+    rate are returned. A call may hold at most MAX_BATCH_BYTES (4 GB: each thread's output
+    grid and the traces); more is a :class:`ParameterError` with the estimate.
     """
     n = len(params_list)
     if threads is None:
