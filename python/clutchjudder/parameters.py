@@ -11,8 +11,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from dataclasses import dataclass, field
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -401,7 +401,7 @@ def _check_float_curve(name: str, points: tuple[tuple[float, float], ...],
 
 
 def _check_any_curve(name: str, points: Any, xname: str) -> tuple[tuple[float, float], ...]:
-    pairs = "a list of 2 to %d (x, y) number pairs" % MAX_CURVE_POINTS
+    pairs = f"a list of 2 to {MAX_CURVE_POINTS} (x, y) number pairs"
     if isinstance(points, np.ndarray):
         points = points.tolist()
     if not isinstance(points, (list, tuple)):
