@@ -101,6 +101,12 @@ def _raises(changes: dict, field: str, *fragments: str) -> ParameterError:
     ({"solver.max_steps": True}, "solver.max_steps", ("True", "not a boolean")),
     ({"initial.flywheel_speed": "100"}, "initial.flywheel_speed", ("'100'", "not a string")),
     ({"compliances.tyres.damping": "1"}, "compliances.tyres.damping", ("'1'", ">= 0")),
+    # integers too large for a float (TOML allows any)
+    ({"inertias.hub": 10**400}, "inertias.hub", ("1000000", "finite")),
+    ({"inertias.hub": 10**5000}, "inertias.hub", ("too large to show", "finite")),
+    ({"solver.max_steps": -(10**400)}, "solver.max_steps", ("-1000000", "integer")),
+    ({"lining.coefficients": (10**400,)}, "lining.coefficients[0]", ("inf", "finite")),
+    ({"clutch.cushion_curve": ((0, 0), (1, 10**400))}, "clutch.cushion_curve", ("finite",)),
     # strings where a string is expected
     ({"name": 5}, "name", ("= 5", "string")),
     ({"lining.name": 5}, "lining.name", ("= 5", "string")),
@@ -204,6 +210,8 @@ TOML_CASES = [
     ("[solver]\nmax_steps = 2.7\n", "solver.max_steps", "2.7", "integer"),
     ("[compliances.tyres]\nstiffness = -1.0\n", "compliances.tyres.stiffness", "-1.0", "> 0"),
     ("[lining]\nname = 5\ncoefficients = [0.3]\n", "lining.name", "= 5", "string"),
+    ("[inertias]\nhub = " + "9" * 400 + "\n", "inertias.hub", "99999", "finite"),
+    ("[solver]\nmax_events = 1e400\n", "solver.max_events", "inf", "integer"),
     ("[" + ".".join(["a"] * 1000) + "]\nb = 1\n", "a.a.a.a.a.a.a.a.a", "nested", "at most 8"),
     ("[clutch]\nx = " + "[" * 9 + "]" * 9 + "\n", "clutch.x[0][0][0][0][0][0][0]", "nested",
      "at most 8"),
@@ -238,6 +246,10 @@ def test_toml_files_are_read_at_most_one_mebibyte(tmp_path):
         with pytest.raises(ParameterError, match=r"at most 1048576 bytes \(1 MiB\)") as err:
             cj.load_parameters(path)
         assert err.value.field == "parameter file" and err.value.value == str(path)
+    huge = tmp_path / "huge_int.toml"
+    huge.write_text("[inertias]\nhub = " + "9" * 5000 + "\n")  # beyond Python's int parsing
+    with pytest.raises(ParameterError, match="4300 digits"):
+        cj.load_parameters(huge)
     binary = tmp_path / "binary.toml"
     binary.write_bytes(b"name = \xff\n")
     with pytest.raises(ParameterError, match="UTF-8"):

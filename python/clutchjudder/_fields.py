@@ -43,6 +43,14 @@ def is_number(value: Any) -> bool:
     return isinstance(value, numbers.Real) and t is not bool
 
 
+def as_float(value: Any) -> float:
+    """A real number as float; an int too large for a float (TOML allows any) is +-inf."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
+
+
 def check_number(name: str, value: Any, check: str, unit: str = "", integer: bool = False,
                  bounds: tuple[float, float] | None = None) -> float | int:
     """Return ``value`` as float (int if ``integer``) or raise :class:`ParameterError`."""
@@ -56,7 +64,7 @@ def check_number(name: str, value: Any, check: str, unit: str = "", integer: boo
         kind = "a string" if isinstance(value, str) else \
             "a boolean" if isinstance(value, bool) else type(value).__name__
         raise ParameterError(name, value, f"must be a number, not {kind} ({allowed})", unit)
-    x = float(value)
+    x = as_float(value)
     if not math.isfinite(x) or not predicate(x):
         raise ParameterError(name, value, allowed, unit)
     if integer and not x.is_integer():

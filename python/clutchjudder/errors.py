@@ -21,7 +21,10 @@ class ParameterError(ValueError):
         self.value = value
         self.allowed = allowed
         self.unit = unit
-        shown = _SHORT.repr(value)  # a long curve, a deep list or a file's text stays short
+        try:
+            shown = _SHORT.repr(value)  # a long curve, a deep list or a file's text stays short
+        except ValueError:  # an int of more than 4300 digits has no repr
+            shown = f"<{type(value).__name__} too large to show>"
         if unit and unit != "-":
             shown += f" {unit}"
         super().__init__(f"{field} = {shown}: {allowed}")

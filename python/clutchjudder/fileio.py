@@ -47,6 +47,11 @@ def read_toml(path: str | Path, what: str = "TOML file") -> dict[str, Any]:
     except RecursionError:  # [[[[... deep enough to exhaust the parser's recursion
         raise ParameterError(what, str(path), f"must nest at most {MAX_NESTING} levels") \
             from None
+    except tomllib.TOMLDecodeError:
+        raise
+    except ValueError:  # an integer of more than 4300 digits: Python will not convert it
+        raise ParameterError(what, str(path), "must hold integers of at most 4300 digits") \
+            from None
     _check_nesting(doc, what)
     return doc
 

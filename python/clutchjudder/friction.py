@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ._fields import is_number
+from ._fields import as_float, is_number
 from .errors import ParameterError
 
 MAX_TABLE_POINTS = 10_000  # measured (v, mu) points of a table lining (PCHIP knots)
@@ -209,4 +209,4 @@ def _numbers(name: str, values: object) -> tuple[float, ...]:
     for i, x in enumerate(values):
         if not is_number(x):
             raise ParameterError(f"{name}[{i}]", x, "must be a number")
-    return tuple(float(x) for x in values)
+    return tuple(as_float(x) for x in values)  # an int too large for a float is inf

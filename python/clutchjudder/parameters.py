@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import topology
-from ._fields import describe_fields, is_number, quantity, validate_fields
+from ._fields import as_float, describe_fields, is_number, quantity, validate_fields
 from .errors import ParameterError
 from .friction import FrictionMaterial
 
@@ -413,7 +413,7 @@ def _check_any_curve(name: str, points: Any, xname: str) -> tuple[tuple[float, f
         if not (isinstance(pt, (list, tuple, np.ndarray)) and len(pt) == 2 and all(map(is_number, pt))):
             raise ParameterError(f"{name}[{i}]", pt, f"must be an (x, y) pair of numbers; "
                                                      f"the curve is {pairs}")
-    arr = np.array(points, dtype=float)
+    arr = np.array([(as_float(a), as_float(b)) for a, b in points])
     if not np.isfinite(arr).all():
         raise ParameterError(name, points, "must be finite")
     x, y = arr[:, 0], arr[:, 1]
