@@ -86,6 +86,7 @@ def _raises(changes: dict, field: str, *fragments: str) -> ParameterError:
     ({"clutch.cushion_curve": ((0, 0), (1, "1"))}, "clutch.cushion_curve[1]", ("'1'", "numbers")),
     ({"lining.coefficients": 5}, "lining.coefficients", ("= 5", "list of numbers")),
     ({"lining.coefficients": ("0.3",)}, "lining.coefficients[0]", ("'0.3'", "number")),
+    ({"lining.table_mu": (0.3, 0.3)}, "lining.table_mu", ("(0.3, 0.3)", "table_speed")),
     ({"compliances.tyres": 5}, "compliances.tyres", ("= 5", "Shaft")),
     ({"inertias": 5}, "inertias", ("= 5", "Inertias")),
     # integers in a documented range

@@ -65,6 +65,10 @@ class FrictionMaterial:
                 "give either polynomial coefficients or a (table_speed, table_mu) table",
             )
         if coeffs:
+            if mu:  # a table's mu without its speeds would be silently ignored
+                raise ParameterError(f"{prefix}.table_mu", mu,
+                                     "belongs to a table lining (with table_speed), not to "
+                                     "polynomial coefficients")
             if len(coeffs) > 12:
                 raise ParameterError(f"{prefix}.coefficients", coeffs, "at most 12 coefficients")
             for i, c in enumerate(coeffs):
