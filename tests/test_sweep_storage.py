@@ -104,7 +104,8 @@ RACER = """
     import os, sys, time
     from pathlib import Path
     from clutchjudder.sweep import SweepError, SweepSpec, sweep
-    spec_file, out, tmp, i, n_racers = sys.argv[1], sys.argv[2], Path(sys.argv[3]), sys.argv[4], int(sys.argv[5])
+    spec_file, out, tmp, i, n_racers = sys.argv[1:6]
+    tmp, n_racers = Path(tmp), int(n_racers)
     spec = SweepSpec.from_toml(spec_file)  # everything imported and checked before the start
     (tmp / f"ready-{i}").touch()
     while not (tmp / "go").exists():
@@ -357,6 +358,7 @@ def test_sigkilled_sweep_resumes_to_the_same_table(clean, tmp_path):
     proc = run_script(KILLED, spec_file, out)
     wait_for(lambda: len(list((out / "chunks").glob("part-*"))) >= 2 or proc.poll() is not None,
              what="two chunks")
+    assert proc.poll() is None, proc.communicate()  # still running: killed in the middle
     os.kill(proc.pid, signal.SIGKILL)
     assert proc.wait(timeout=60) == -signal.SIGKILL, proc.communicate()
     done = SweepResult.load(out).n_done
@@ -596,3 +598,16 @@ def test_probability_rejects_a_non_finite_threshold(clean, tmp_path):
     for bad in (float("nan"), float("inf"), "7.5", True):
         with pytest.raises(ValueError, match="threshold must be a finite number"):
             res.probability("judder_torque_pp_Nm", bad)
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["--threads", "0"], "threads = 0: must be an integer >= 1 and <= 1,024"),
+    (["--threads", "100000"], "threads = 100000: must be an integer >= 1 and <= 1,024"),
+    (["--chunk-size", "1000000"], "chunk_size = 1000000: must be an integer >= 1 and <= 100,000"),
+])
+def test_cli_sweep_sizes_are_one_error_line(clean, tmp_path, capsys, args, fragment):
+    spec_file, _ = clean
+    assert main(["sweep", str(spec_file), "--out", str(tmp_path / "o"), "--no-progress", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and fragment in err, err
+    assert not (tmp_path / "o" / "sweep.json").exists()
