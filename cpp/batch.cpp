@@ -16,7 +16,7 @@ BatchOutput run_batch(const std::vector<BatchSample>& samples, const RunOptions&
   BatchOutput out;
   out.metrics.assign(n * kMetrics, std::numeric_limits<double>::quiet_NaN());
   out.flag.assign(n, 0);
-  out.flag_name.assign(n, "CV_SUCCESS");
+  out.flag_name.assign(n, "SUCCESS");
   out.message.assign(n, "");
   out.t_reached.assign(n, 0.0);
   out.steps.assign(n, 0);

@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <stdexcept>
@@ -149,7 +150,44 @@ std::string take_name(char* name) {
 std::string flag_name(int flag) {
   if (flag == kTooManyEvents) return "TOO_MANY_EVENTS";
   if (flag == kBadInput) return "BAD_INPUT";
+  if (flag == kNegativeFriction) return "NEGATIVE_FRICTION";
+  if (flag == kModeMismatch) return "MODE_MISMATCH";
   return take_name(CVodeGetReturnFlagName(flag));
+}
+
+std::string number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", x);
+  return buf;
+}
+
+std::string negative_friction_message(const ModelData& m, const double* y) {
+  const double v = m.mean_radius * std::fabs(y[0] - y[1]);
+  return "the lining's coefficient of friction mu(v) reaches 0 at the slip speed v = " + number(v) +
+         " m/s (slip " + number(y[0] - y[1]) +
+         " rad/s) and is negative beyond: the lining's law must be >= 0 over the slip speeds the "
+         "engagement reaches";
+}
+
+std::string mode_mismatch_message(const ModelData& m, const Mode& mode, double t, const double* y, int r) {
+  std::array<double, kFixedRoots + kMaxDamperBreaks> g{};
+  roots(m, mode, t, y, g.data());
+  std::string what;
+  if (r == 0 || r == 1) {
+    what = "the slip " + number(y[0] - y[1]) + " rad/s is outside friction region " +
+           std::to_string(mode.friction);
+  } else if (r == 2) {
+    what = std::string("the friction capacity is ") + (g[2] > 0 ? "above" : "below") +
+           " the torque cap while the mode says " + (mode.capped ? "capped" : "not capped");
+  } else if (r == kRootFriction) {
+    what = "mu = " + number(g[r]) + " < 0";
+  } else {
+    const int k = r - kFixedRoots;
+    what = "the damper twist " + number(y[9]) + " rad is on the other side of the break at " +
+           number(m.damper.angle[k]) + " rad from damper stage " + std::to_string(mode.damper);
+  }
+  return "the integrator missed a switch: at t = " + number(t) + " s " + what +
+         "; try solver.method 'auto' or a tighter solver.rtol";
 }
 
 struct ContextDeleter { void operator()(SUNContext c) const { SUNContext_Free(&c); } };
@@ -286,6 +324,7 @@ struct ErkSystem {
   void roots(double t, const ErkState& y, double* g) const {
     clutchjudder::roots(*u->model, u->mode, t, y.data(), g);
   }
+  void root_sides(int* side) const { clutchjudder::root_sides(*u->model, u->mode, side); }
   // The stiff part for the IMEX method: in the Karnopp band, the viscous coupling
   // M_f = s (w0 - w1) between flywheel and disc (Eq. 7); zero elsewhere.
   // s [N m s/rad] at t; each stage asks twice at one time, so the last value is kept.
@@ -419,6 +458,7 @@ struct ExponentialSystem {
     dm_dw = f.dtorque;
   }
   void roots(double t, const double* y, double* g) const { roots_at_load(*u->model, u->mode, load(t), y, g); }
+  void root_sides(int* side) const { clutchjudder::root_sides(*u->model, u->mode, side); }
   void power(double t, const double* y, double* p) const {
     const ModelData& m = *u->model;
     dissipated_power(m, y, friction_at(m, u->mode, y, load(t), shaft_torques(m, u->mode, y)).torque, p);
@@ -551,10 +591,14 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   I.last_message.clear();
   int row = 0;
   Stepper* active = nullptr;
-  auto fail = [&](int flag, double t) {
+  auto fail = [&](int flag, double t, const std::string& why = std::string()) {
     st.flag = flag;
     st.flag_name = (flag <= -1000 || !active) ? flag_name(flag) : active->flag_name(flag);
-    st.message = I.last_message.empty() && active ? active->failure_message(flag) : I.last_message;
+    st.message = !why.empty() ? why
+                 : flag == kTooManyEvents
+                     ? "more switching events than solver.max_events (" + std::to_string(opt.max_events) +
+                           "): the modes chatter, or the limit is too low for this run"
+                 : I.last_message.empty() && active ? active->failure_message(flag) : I.last_message;
     st.t_reached = t;
     st.rows_filled = row;
     return st;
@@ -626,6 +670,13 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
 
   SolverStats& stats = st.stats;
   while (true) {
+    // The mode must agree with the state wherever the solution is reported: a switch the
+    // integrator did not see would otherwise go on with the wrong law, and be reported ok.
+    const int disagrees = mode_disagreement(model, I.ud.mode, t, y.data());
+    if (disagrees >= 0) {
+      active->collect(stats);
+      return fail(kModeMismatch, t, mode_mismatch_message(model, I.ud.mode, t, y.data(), disagrees));
+    }
     write_rows_until(t, I.ud.mode);
     if (row == n_out) break;
 
@@ -659,8 +710,10 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
                                     : (stuck_share(model) * shaft_torques(model, mode, y.data()).torque[0] > 0.0
                                            ? SlipPositive : SlipNegative);
           if (region == mode.friction) continue;
-          if (region == Stuck) {
+          if (region == Stuck || mode.friction == Stuck) {
             // Lock exactly: flywheel and disc take their common, momentum-conserving speed.
+            // At break-away too: the stuck phase carries both speeds, which rounding can part
+            // by 1e-13 rad/s, and the slip must start from zero to start on its own side.
             const double J0 = model.inertia[0], J1 = model.inertia[1];
             y[0] = y[1] = (J0 * y[0] + J1 * y[1]) / (J0 + J1);
           }
@@ -672,6 +725,9 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
           if (region == mode.friction) continue;
           mode.friction = region;
           st.events.push_back({t, into_band ? EventLockUp : EventSlip, region});
+        } else if (i == kRootFriction) {
+          active->collect(stats);
+          return fail(kNegativeFriction, t, negative_friction_message(model, y.data()));
         } else if (i == 2) {
           if ((dir > 0) == mode.capped) continue;
           mode.capped = dir > 0;

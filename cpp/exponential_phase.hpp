@@ -37,6 +37,7 @@ namespace clutchjudder {
 
 // System: void linear_part(double t, Matrix& A, Offset& b)   y' = A y + b in this phase
 //         void roots(double t, const double* y, double* g)     the switching functions
+//         void root_sides(int* side)       the side of each that the mode stands for (+1, -1, 0)
 //         void power(double t, const double* y, double* p)     the NQ integrands q' = p(t, y)
 //         void invariant(Offset& c)                             c with c^T y conserved (or 0)
 // and, with NU = 5 (forced: y' = A y + b + d m(t, w), w = e^T y, m scalar):
@@ -130,6 +131,9 @@ class ExponentialPhase {
     if (n_roots_ > 0) {
       sys_.roots(t_, y_.data(), g_.data());
       ++counters_.root_evals;
+      std::array<int, MaxRoots> side{};
+      sys_.root_sides(side.data());
+      side_with_mode(side.data(), n_roots_, g_.data());
     }
     sys_.power(t_, y_.data(), p_.data());
     return 0;

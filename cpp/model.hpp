@@ -337,11 +337,15 @@ inline void jacobian(const ModelData& m, const Mode& mode, double t, const doubl
 //   g0 = w - w0 (leave/enter the band on the positive side)
 //   g1 = w + w0 (the same on the negative side)
 //   g2 = faces R mu(R max(|w|, w0)) F_n - M_e (torque cap)
-//   g3.. = damper twist - break angle, for each break where the stiffness changes.
+//   g3 = mu(R max(|w|, w0)) under load, 1 before contact: a lining whose law turns negative
+//        at a slip speed the engagement reaches is a failure (the model has no meaning there),
+//        found where it happens whatever the parameter checks foresaw (MODEL.md 3)
+//   g4.. = damper twist - break angle, for each break where the stiffness changes.
 // Exact stick-slip model: g0 = w while slipping (the slip reaches zero), g1 = static
-// capacity - |holding torque| while stuck (break-away), the other one held at 1; g2 with
-// mu(R |w|); g3.. as above.
-constexpr int kFixedRoots = 3;
+// capacity - |holding torque| while stuck (break-away), the other one held at 1; g2, g3 with
+// mu(R |w|); g4.. as above.
+constexpr int kFixedRoots = 4;
+constexpr int kRootFriction = 3;  // index of g3, the coefficient of friction in use
 
 inline int root_count(const ModelData& m) { return kFixedRoots + m.damper.n_breaks; }
 
@@ -364,6 +368,7 @@ inline void roots_at_load(const ModelData& m, const Mode& mode, double fn, const
   }
   // Before contact there is no load: keep g2 strictly negative so no cap event fires.
   g[2] = fn > 0.0 ? m.friction_faces * m.mean_radius * mu * fn - m.torque_cap : -m.torque_cap;
+  g[kRootFriction] = fn > 0.0 ? mu : 1.0;
   for (int k = 0; k < m.damper.n_breaks; ++k) g[kFixedRoots + k] = y[9] - m.damper.angle[k];
 }
 
@@ -371,6 +376,38 @@ inline void roots(const ModelData& m, const Mode& mode, double t, const double* 
   double fn, dfn;
   clamp_load(m, t, fn, dfn);
   roots_at_load(m, mode, fn, y, g);
+}
+
+// The side of each switching surface that the mode stands for: +1 where its function is
+// positive in the mode, -1 where negative, 0 where the mode says nothing (a function held at 1).
+// A function exactly zero at a restart takes this side (side_with_mode, root_location.hpp), and
+// a state on the other side is a switch the integrator missed (mode_disagreement).
+inline void root_sides(const ModelData& m, const Mode& mode, int* side) {
+  if (!m.exact_stick_slip) {
+    side[0] = mode.friction == SlipPositive ? 1 : -1;   // w - w0
+    side[1] = mode.friction == SlipNegative ? -1 : 1;   // w + w0
+  } else if (mode.friction == Stuck) {
+    side[0] = 0;                                        // held at 1
+    side[1] = 1;                                        // capacity - |holding torque|
+  } else {
+    side[0] = mode.friction == SlipPositive ? 1 : -1;   // w
+    side[1] = 0;                                        // held at 1
+  }
+  side[2] = mode.capped ? 1 : -1;
+  side[kRootFriction] = 1;  // mu >= 0 in every mode
+  for (int k = 0; k < m.damper.n_breaks; ++k) side[kFixedRoots + k] = mode.damper > k ? 1 : -1;
+}
+
+// The first switching function whose sign contradicts the mode at (t, y), or -1 when the mode
+// and the state agree (a function exactly zero agrees with either side).
+inline int mode_disagreement(const ModelData& m, const Mode& mode, double t, const double* y) {
+  std::array<double, kFixedRoots + kMaxDamperBreaks> g{};
+  std::array<int, kFixedRoots + kMaxDamperBreaks> side{};
+  roots(m, mode, t, y, g.data());
+  root_sides(m, mode, side.data());
+  for (int r = 0; r < root_count(m); ++r)
+    if (side[r] != 0 && g[r] != 0.0 && (g[r] > 0.0) != (side[r] > 0)) return r;
+  return -1;
 }
 
 // Is the Karnopp band too stiff for an explicit method? In the band the friction is a

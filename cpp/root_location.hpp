@@ -3,6 +3,7 @@
 #pragma once
 
 #include <algorithm>
+#include <limits>
 
 namespace clutchjudder {
 
@@ -10,6 +11,18 @@ namespace clutchjudder {
 // inactive there, as in CVODE.
 inline bool crossed(double ga, double gb) {
   return ga != 0.0 && ((ga < 0.0) != (gb < 0.0) || gb == 0.0);
+}
+
+// At a restart the mode says on which side of each switching surface the state is (side[r] =
+// +1, -1, or 0 for no side). A function exactly zero there (the root just located, or a damper
+// break the twist starts on), or a rounding's width on the other side, is given the mode's side:
+// CVODE's rule, a function zero at the earlier point is inactive, would miss the surface being
+// crossed back before the next point looked at, and the integrator would then keep a mode the
+// state has left (a damper stage 0.16 ms long, missed, kept the wrong stiffness for 0.7 s).
+inline void side_with_mode(const int* side, int n, double* g) {
+  for (int r = 0; r < n; ++r)
+    if (side[r] != 0 && (g[r] == 0.0 || (g[r] > 0.0) != (side[r] > 0)))
+      g[r] = side[r] > 0 ? std::numeric_limits<double>::min() : -std::numeric_limits<double>::min();
 }
 
 // Illinois regula falsi on [lo, hi], with g(lo) = g_lo on one side and g(hi) = g_hi across

@@ -71,6 +71,7 @@ struct RkCounters {
 
 // System: bool rhs(double t, const Vec& y, Vec& dy)   false if dy is not finite
 //         void roots(double t, const Vec& y, double* g) the n_roots switching functions
+//         void root_sides(int* side)   the side of each that the mode stands for (+1, -1, 0)
 // and, for an IMEX method, the stiff part L(t) y of the right-hand side, linear in y:
 //         void stiff_rhs(double t, const Vec& y, Vec& dy)             dy = L(t) y
 //         void stiff_solve(double t, double hg, const Vec& z, Vec& y) y = z + hg L(t) y
@@ -107,7 +108,11 @@ class RungeKutta {
     if (n_roots_ > 0) {
       sys_.roots(t_, y_, g_.data());
       ++counters_.root_evals;
+      std::array<int, MaxRoots> side{};
+      sys_.root_sides(side.data());
+      side_with_mode(side.data(), n_roots_, g_.data());
     }
+    g_prev_ = g_;
     h_ = initial_step();
     if (!second_derivative(t_, y_, f_, h_, d2_)) return RkRepeatedRhsError;  // forward: a phase start
     return 0;
@@ -130,6 +135,9 @@ class RungeKutta {
         return RkStopReached;
       }
       if (t_ >= t_out) {
+        // A row inside the step is a point looked at too: a surface crossed and crossed back
+        // within the step would leave the interpolated row on its other side.
+        if (n_roots_ > 0 && t_out < t_ && row_crossing(t_out)) continue;  // the root, next
         t_ret = t_out;
         interpolate(t_out, out_);
         return RkSuccess;
@@ -139,7 +147,10 @@ class RungeKutta {
         out_ = y_;
         return RkTooMuchWork;
       }
-      const int flag = step(t_stop);
+      // IMEX steps end on the rows: its steps outgrow a stiff transient they damp (a Karnopp
+      // band just entered, tenths of a microsecond), which no interpolant on the step follows
+      // (a row inside the first step after a lock-up was 0.17 rad/s off, 85x a 0.002 rad/s band).
+      const int flag = step(imp_ ? std::min(t_stop, t_out) : t_stop);
       if (flag < 0) {
         t_ret = t_;
         out_ = y_;
@@ -323,8 +334,26 @@ class RungeKutta {
     y = p0 * y_prev_ + p1 * f_prev_ + p2 * d2_prev_ + q0 * y_ + q1 * f_ + q2 * d2_;
   }
 
+  // The state at t inside the last step: IMEX by a step of its own from the step's start, as
+  // no interpolant follows the stiff transient its steps damp (the Hermite one, through a band
+  // just entered, put the slip 85x the band's width off); explicit by the quintic Hermite.
+  void state_at(double t, Vec& y) {
+    if (!imp_ || t >= t_ || t <= t_prev_) {
+      interpolate(t, y);
+      return;
+    }
+    std::swap(t_, t_prev_);
+    y_.swap(y_prev_);
+    f_.swap(f_prev_);
+    const bool finite = stages<true>(t - t_) && y_new_.allFinite();
+    std::swap(t_, t_prev_);
+    y_.swap(y_prev_);
+    f_.swap(f_prev_);
+    if (finite) y = y_new_; else interpolate(t, y);
+  }
+
   double root_value(int i, double t) {
-    interpolate(t, probe_);
+    state_at(t, probe_);
     sys_.roots(t, probe_, g_probe_.data());
     ++counters_.root_evals;
     return g_probe_[i];
@@ -338,27 +367,43 @@ class RungeKutta {
     std::array<double, MaxRoots> g_new{};
     sys_.roots(t_, y_, g_new.data());
     ++counters_.root_evals;
+    g_prev_ = g_;
+    if (!find_root(t_, g_new)) g_ = g_new;
+  }
+
+  // Is a switching function, at a row t_row inside the last step, across from where it was at
+  // the step's start? Then the first root before t_row is pending.
+  bool row_crossing(double t_row) {
+    std::array<double, MaxRoots> g_row{};
+    state_at(t_row, probe_);
+    sys_.roots(t_row, probe_, g_row.data());
+    ++counters_.root_evals;
+    return find_root(t_row, g_row);
+  }
+
+  // The earliest sign change of any function from g_prev_ at t_prev_ to g_hi at t_hi (Illinois
+  // regula falsi on the interpolant, to CVODE's time tolerance), pending at the first point past
+  // it with each function's direction of crossing; false if none changed sign.
+  bool find_root(double t_hi, const std::array<double, MaxRoots>& g_hi) {
     const double t_tol = 100.0 * std::numeric_limits<double>::epsilon() *
-                         (std::fabs(t_) + std::fabs(t_ - t_prev_));
+                         (std::fabs(t_hi) + std::fabs(t_hi - t_prev_));
     double t_first = std::numeric_limits<double>::infinity();
     for (int i = 0; i < n_roots_; ++i) {
-      if (!crossed(g_[i], g_new[i])) continue;
-      const double hi = bracket_root(t_prev_, t_, g_[i], g_new[i], t_tol,
+      if (!crossed(g_prev_[i], g_hi[i])) continue;
+      const double hi = bracket_root(t_prev_, t_hi, g_prev_[i], g_hi[i], t_tol,
                                      [&](double t) { return root_value(i, t); });
       t_first = std::min(t_first, hi);
     }
-    if (t_first == std::numeric_limits<double>::infinity()) {
-      g_ = g_new;
-      return;
-    }
-    interpolate(t_first, y_root_);
+    if (t_first == std::numeric_limits<double>::infinity()) return false;
+    state_at(t_first, y_root_);
     sys_.roots(t_first, y_root_, g_probe_.data());
     ++counters_.root_evals;
     for (int i = 0; i < n_roots_; ++i) {
-      root_dir_[i] = crossed(g_[i], g_probe_[i]) ? (g_[i] < 0.0 ? 1 : -1) : 0;
+      root_dir_[i] = crossed(g_prev_[i], g_probe_[i]) ? (g_prev_[i] < 0.0 ? 1 : -1) : 0;
     }
     t_root_ = t_first;
     pending_root_ = true;
+    return true;
   }
 
   static constexpr int kMaxErrorFails = 15;
@@ -375,7 +420,7 @@ class RungeKutta {
   Vec d2_ = Vec::Zero(), d2_prev_ = Vec::Zero();  // y'' at both ends of the last step
   Vec y_new_, f_new_, d2_new_, err_, stage_, solved_, out_ = Vec::Zero(), probe_, y_root_;
   std::array<Vec, kMaxStages> k_, ki_;
-  std::array<double, MaxRoots> g_{}, g_probe_{};
+  std::array<double, MaxRoots> g_{}, g_prev_{}, g_probe_{};  // at t_, t_prev_, a probe
   std::array<int, MaxRoots> root_dir_{};
   bool pending_root_ = false;
   double t_root_ = 0.0;

@@ -95,5 +95,5 @@ def test_wide_random_inputs_never_crash_or_return_silent_nan():
             assert np.isfinite(out.metrics["energy_dissipated_J"][i])
             assert np.isfinite(out.metrics["final_speed_rpm"][i])
         else:
-            assert out.flag_name[i] != "CV_SUCCESS" and out.message[i]
+            assert out.flag_name[i] != "SUCCESS" and out.message[i]
     assert out.ok.mean() > 0.9

@@ -108,7 +108,7 @@ def test_asymmetric_first_stage_adds_a_kink_at_zero():
     m = p.to_native()
     assert m.damper_torque(-1 * DEG) == pytest.approx(-1.0)
     assert m.damper_torque(1 * DEG) == pytest.approx(2.0)
-    assert len(m.roots(4.5, _core.state_from_absolute(p.initial_state()))) == 3 + 3
+    assert len(m.roots(4.5, _core.state_from_absolute(p.initial_state()))) == 4 + 3
 
 
 def test_friction_law_eq6_by_hand():

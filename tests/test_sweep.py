@@ -214,7 +214,7 @@ def test_result_table_has_one_row_per_sample(reference):
     assert list(df.columns[:4]) == list(spec.names)
     assert list(df.columns[4:8]) == ["status", "flag", "message", "steps"]
     assert set(METRIC_NAMES) <= set(df.columns)
-    assert (df["status"] == "ok").all() and (df["flag"] == "CV_SUCCESS").all()
+    assert (df["status"] == "ok").all() and (df["flag"] == "SUCCESS").all()
     assert (df["message"] == "").all() and (df["steps"] > 0).all()
     sampled = spec.sample()
     for nm in spec.names:
@@ -259,7 +259,7 @@ def test_failing_samples_are_recorded_and_the_rest_complete():
     for frame in (inv, failed):
         assert frame["judder_torque_pp_Nm"].isna().all()
     ok = df[df["status"] == "ok"]
-    assert ok["contact_time_s"].notna().all() and ok["flag"].eq("CV_SUCCESS").all()
+    assert ok["contact_time_s"].notna().all() and ok["flag"].eq("SUCCESS").all()
     i = int(ok.index[0])
     m = cj.simulate(spec.sample_parameters(i)).metrics
     assert ok.loc[i, "energy_dissipated_J"] == pytest.approx(m["energy_dissipated_J"], rel=1e-12)

@@ -40,7 +40,7 @@ def synthetic_result(spec: SweepSpec, metric_of) -> SweepResult:
     s = spec.sample()
     n = spec.n_samples
     data = {"index": np.arange(n), **{k: (list(v) if v.dtype == object else v) for k, v in s.items()},
-            "status": ["ok"] * n, "flag": ["CV_SUCCESS"] * n, "message": [""] * n,
+            "status": ["ok"] * n, "flag": ["SUCCESS"] * n, "message": [""] * n,
             "steps": np.ones(n, dtype=np.int64)}
     for m in METRIC_NAMES:
         data[m] = np.zeros(n)

@@ -37,7 +37,7 @@ class BatchResult:
     metrics: dict[str, np.ndarray]  # name -> (n,) float64; NaN where the sample failed
     ok: np.ndarray                  # (n,) bool
     flag: np.ndarray                # (n,) int, 0 when ok, else the integrator's flag (or ours)
-    flag_name: list[str]            # "CV_SUCCESS" when ok
+    flag_name: list[str]            # "SUCCESS" when ok
     message: list[str]              # the integrator's message, "" when ok
     t_reached: np.ndarray           # (n,) [s]
     steps: np.ndarray               # (n,) integrator steps
@@ -97,7 +97,7 @@ def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = Non
             raise TypeError(f"params_list[{i}] is {type(p).__name__}, not ClutchParameters")
     metrics = np.full((n, len(METRIC_NAMES)), np.nan)
     flag = np.zeros(n, dtype=int)
-    flag_name = ["CV_SUCCESS"] * n
+    flag_name = ["SUCCESS"] * n
     message = [""] * n
     t_reached = np.zeros(n)
     steps = np.zeros(n, dtype=np.int64)
