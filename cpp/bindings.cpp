@@ -230,6 +230,9 @@ PYBIND11_MODULE(_core, mod) {
   py::list metric_list;
   for (const char* c : metric_names()) metric_list.append(c);
   mod.attr("METRIC_NAMES") = metric_list;
+  mod.attr("JUDDER_BAND_HZ") = py::make_tuple(kJudderBandLow, kJudderBandHigh);
+  mod.attr("MIN_SLIP_WINDOW_S") = kMinWindow;
+  mod.attr("RESLIP_MIN_DURATION_S") = kReslipMinDuration;
 
   py::class_<ModelData>(mod, "Model", "Flattened model data (SI) as the native core uses it.")
       .def(py::init(&make_model), py::arg("inertia"), py::arg("shaft_stiffness"),

@@ -203,6 +203,36 @@ std::vector<double> oscillation(const double* t, const double* x, int n, double 
   return out;
 }
 
+int count_reslips(const Event* events, int n_events, double t_lock, double t_end) {
+  int count = 0;
+  bool open = false;       // out of the band now
+  double start = 0.0;      // start of the current (merged) slip interval
+  double last_end = -1.0;  // end of the last slip interval; < 0 while there is none
+  auto close = [&](double t) {  // the slip interval [start, t) ended
+    if (t - start >= kReslipMinDuration) ++count;
+    last_end = t;
+    open = false;
+  };
+  for (int i = 0; i < n_events; ++i) {
+    const Event& e = events[i];
+    if (!(e.t > t_lock)) continue;
+    if (e.kind == EventSlip && !open) {
+      if (last_end >= 0.0 && e.t - last_end < kReslipMinDuration) {
+        // back in the band for less than the minimum: the interval before goes on
+        if (last_end - start >= kReslipMinDuration) --count;
+        open = true;
+      } else {
+        start = e.t;
+        open = true;
+      }
+    } else if (e.kind == EventLockUp && open) {
+      close(e.t);
+    }
+  }
+  if (open) close(t_end);
+  return count;
+}
+
 void compute_metrics(const ModelData& m, const double* rows, int n_rows, const Event* events,
                      int n_events, double travel_per_radian, double* out) {
   for (int i = 0; i < kMetrics; ++i) out[i] = kNaN;
@@ -214,13 +244,9 @@ void compute_metrics(const ModelData& m, const double* rows, int n_rows, const E
   for (int i = 0; i < n_events; ++i)
     if (events[i].kind == EventLockUp && events[i].t >= m.contact_time) { t_lock = events[i].t; break; }
   const bool locked = std::isfinite(t_lock);
-  int reslips = 0;
-  if (locked)
-    for (int i = 0; i < n_events; ++i)
-      if (events[i].kind == EventSlip && events[i].t > t_lock) ++reslips;
   out[MetricLockupTime] = t_lock;
   out[MetricLockedUp] = locked ? 1.0 : 0.0;
-  out[MetricReslips] = reslips;
+  out[MetricReslips] = locked ? count_reslips(events, n_events, t_lock, at(n_rows - 1, ColTime)) : 0.0;
 
   const double w_start = at(0, ColSpeed0);
   if (locked) {

@@ -29,10 +29,23 @@ enum Metric : int {
 const std::array<const char*, kMetrics>& metric_names();
 
 // Search band of the judder frequency: the judder range (5-20 Hz, paper Sec. 1) with
-// margin, below the higher driveline modes.
+// margin, below the higher driveline modes. The one definition: exported as
+// _core.JUDDER_BAND_HZ, the default band of the Python wrapper metrics.dominant_frequency.
 constexpr double kJudderBandLow = 1.0;    // [Hz]
 constexpr double kJudderBandHigh = 50.0;  // [Hz]
 constexpr double kMinWindow = 0.25;       // shortest slip window for a frequency [s]
+
+// Re-slips after lock-up: an interval out of the Karnopp band (exact stick-slip: out of the
+// stuck state), from a slip event to the next lock-up event or the end of the run, is a re-slip
+// when it lasts at least kReslipMinDuration; a return to the band shorter than that does not
+// end it (the intervals either side are one). A grazing exit, where the solver's error decides
+// whether the slip crosses +-omega0 at all, lasts a small fraction of it; the break-aways of a
+// stick-slip train last 1-7 ms. Event times only: the count does not depend on the output rate.
+// python/clutchjudder/metrics.py documents it (and what it measured).
+constexpr double kReslipMinDuration = 1e-3;  // [s]
+
+// The re-slips after t_lock among events[0..n) for a run that ends at t_end.
+int count_reslips(const Event* events, int n_events, double t_lock, double t_end);
 
 // Frequency [Hz] of the largest peak of the Hann-windowed, linearly detrended amplitude
 // spectrum of x(t) in [f_low, f_high], located on a grid of 1/(8T) and refined by Newton's

@@ -78,3 +78,179 @@ def test_constant_mu_oscillates_more_than_lining_a(paper_results):
     a = paper_results["A"].metrics["judder_torque_pp_Nm"]
     a_const = paper_results["A-const"].metrics["judder_torque_pp_Nm"]
     assert a_const > a
+
+
+# ---- one judder band -----------------------------------------------------------------------
+
+def test_the_judder_band_is_the_cores():
+    from clutchjudder import _core, metrics
+    assert metrics.JUDDER_BAND_HZ == tuple(_core.JUDDER_BAND_HZ) == (1.0, 50.0)
+    assert f"{metrics.JUDDER_BAND_HZ[0]:g}-{metrics.JUDDER_BAND_HZ[1]:g} Hz" in metrics.__doc__
+    t = np.arange(0, 1.0, 1e-3)
+    x = np.sin(2 * np.pi * 55 * t) + 0.3 * np.sin(2 * np.pi * 7 * t)
+    assert dominant_frequency(t, x) == dominant_frequency(t, x, *metrics.JUDDER_BAND_HZ)
+
+
+def _rows(t, **columns):
+    """Synthetic output rows: zeros but the time and the columns given by name."""
+    from clutchjudder.result import COLUMNS
+    rows = np.zeros((t.size, len(COLUMNS)))
+    rows[:, 0] = t
+    for name, v in columns.items():
+        rows[:, COLUMNS.index(name)] = v
+    return rows
+
+
+def test_compute_metrics_judder_frequency_ignores_a_peak_above_the_band():
+    # the native path (compute_metrics and its kJudderBandHigh), not the Python wrapper: a
+    # 55 Hz component at amplitude 1 above the band, the 7 Hz one at 0.3 in it
+    from clutchjudder import _core
+    p = cj.paper_parameters("B")
+    model = p.to_native()
+    t = model.contact_time + np.arange(0, 1.0, 1e-3)
+    torque = np.sin(2 * np.pi * 55 * t) + 0.3 * np.sin(2 * np.pi * 7 * t)
+    rows = _rows(t, speed_flywheel=100.0, torque_propeller_shaft=torque)  # M_f = 0: no lock-up
+    m = _core.compute_metrics(model, rows, np.empty((0, 3)), p.vehicle.travel_per_input_radian)
+    f = m[list(_core.METRIC_NAMES).index("judder_frequency_hz")]
+    assert f == pytest.approx(7.0, abs=1e-3)
+    assert dominant_frequency(t, torque, 1.0, 60.0) == pytest.approx(55.0, abs=1e-3)  # wider: 55
+
+
+# ---- the slip window starts at contact -----------------------------------------------------
+
+def _metric_vector(r, rows):
+    from clutchjudder import _core
+    return _core.compute_metrics(r.native_model, rows, r.raw_events,
+                                 r.params.vehicle.travel_per_input_radian)
+
+
+@pytest.mark.parametrize("lining", ["A", "B", "D"])
+def test_metrics_do_not_depend_on_the_rows_before_contact(paper_results, lining):
+    r = paper_results[lining]
+    full = _metric_vector(r, r.data)
+    after = r.t >= r.contact_time
+    assert (~after).sum() > 4000  # the paper's 4,222 rows before contact
+    like_batch = _metric_vector(r, np.ascontiguousarray(r.data[after | (r.t == 0.0)]))
+    np.testing.assert_array_equal(like_batch, full)  # row 0 stays: the flywheel's initial speed
+    from clutchjudder.batch import run_batch
+    b = run_batch([r.params])  # skips the rows before contact
+    for name, v in r.metrics.items():
+        assert b.metrics[name][0] == pytest.approx(float(v), rel=1e-9, abs=1e-12), name
+
+
+# ---- the paper cases against an independent computation ------------------------------------
+
+def _independent_metrics(r):
+    """Each metric's documented definition applied to the rows by NumPy and SciPy."""
+    p = r.params
+    t, w = r.t, r.speed["flywheel"] - r.speed["disc"]
+    contact = [e.t for e in r.events if e.kind == "contact"][0]
+    J = p.inertias.as_array()
+    win = (t >= contact) & (t <= r.lockup_time)
+    tw = t[win]
+    mf = r.friction_torque[win]
+    torque = r.torque["propeller_shaft"][win] - mf * J[4:].sum() / J[1:].sum()
+    f = _spectral_peak_by_numpy(tw, torque)
+    gear = r.speed["gearbox"][win]
+    dt = (tw[-1] - tw[0]) / (tw.size - 1)
+    m = int(round(1 / f / dt))
+    osc = gear[m // 2: m // 2 + tw.size - m + 1] - np.convolve(gear, np.ones(m) / m, "valid")
+    accel = (r.torque["tyres"][win] / J[6] - mf / J[1:].sum()) * p.vehicle.travel_per_input_radian
+    wf = r.speed["flywheel"]
+    return {
+        "contact_time_s": contact,
+        "flywheel_drop_pct": 100 * (1 - np.interp(r.lockup_time, t, wf) / wf[0]),
+        "judder_frequency_hz": f, "judder_torque_pp_Nm": np.ptp(torque),
+        "gearbox_speed_pp_rpm": np.ptp(osc) * 60 / (2 * np.pi), "vehicle_accel_pp_mps2": np.ptp(accel),
+        "energy_dissipated_J": np.trapezoid(r.friction_torque * w, t),
+        "max_friction_torque_Nm": np.abs(r.friction_torque).max(),
+        "final_speed_rpm": wf[-1] * 60 / (2 * np.pi)}
+
+
+def _crossings(t, w, w0):
+    """Intervals [exit, entry) with |w| > w0, each end extrapolated from the rows outside the band
+    (quadratic through three when there are, else linear across): the slip is smooth outside,
+    while inside the stiff band it settles within a row."""
+    out = np.abs(w) > w0
+    edges = np.flatnonzero(np.diff(out.astype(int)))
+    starts, ends = list(edges[out[edges + 1]] + 1), list(edges[~out[edges + 1]])
+    if out[0]:
+        starts.insert(0, 0)
+    if out[-1]:
+        ends.append(len(t) - 1)
+    a = np.abs(w) - w0
+
+    def cross(rows, lo, hi):
+        if len(rows) >= 3:
+            c = np.polyfit(t[rows] - t[lo], a[rows], 2)
+            r = np.roots(c)
+            r = r[np.isreal(r)].real + t[lo]
+            r = r[(r >= t[lo]) & (r <= t[hi])]
+            if r.size:
+                return r.min() if rows[0] < lo else r.max()
+        return t[lo] + (t[hi] - t[lo]) * a[lo] / (a[lo] - a[hi])
+
+    iv = []
+    for i, j in zip(starts, ends, strict=True):
+        t_exit = t[i] if i == 0 else cross(np.arange(i, min(i + 3, j + 1)), i - 1, i)
+        t_entry = t[j] if j == len(t) - 1 else cross(np.arange(max(j - 2, i), j + 1), j, j + 1)
+        iv.append((t_exit, t_entry))
+    return iv
+
+
+def _independent_reslips(r, t_min):
+    """The documented count on the rows: slip intervals after lock-up that last t_min, returns to
+    the band shorter than t_min bridged; and the closest a duration or gap came to t_min."""
+    t, w = r.t, r.speed["flywheel"] - r.speed["disc"]
+    after = t > r.lockup_time
+    iv = _crossings(t[after], w[after], r.params.clutch.karnopp_band)
+    merged = []
+    for a, b in iv:
+        if merged and a - merged[-1][1] < t_min:
+            merged[-1][1] = b
+        else:
+            merged.append([a, b])
+    spans = [b - a for a, b in merged] + [b[0] - a[1] for a, b in zip(iv, iv[1:], strict=False)]
+    margin = min((abs(s - t_min) for s in spans), default=np.inf)
+    return sum(b - a >= t_min for a, b in merged), margin
+
+
+@pytest.fixture(scope="module")
+def dense_paper():
+    """The paper engagements to 9 s (re-slips after the release) at 20 kHz rows."""
+    return {lin: cj.simulate(cj.paper_parameters(lin).replace(
+        **{"solver.t_end": 9.0, "solver.output_rate_hz": 20000.0})) for lin in cj.PAPER_LININGS}
+
+
+# measured: frequency 1e-7 Hz (the default 1 kHz rows), energy 2e-5 (the trapezoidal rule),
+# lock-up 1e-9 s (from the 20 kHz rows)
+_TOLERANCES = {"judder_frequency_hz": dict(abs=1e-5), "energy_dissipated_J": dict(rel=1e-4)}
+
+
+@pytest.mark.parametrize("lining", ["A", "A-const", "B", "C", "D"])
+def test_paper_metrics_equal_an_independent_computation(paper_results, dense_paper, lining):
+    r = paper_results[lining]
+    ref = _independent_metrics(r)
+    for name, v in ref.items():
+        assert r.metrics[name] == pytest.approx(v, **_TOLERANCES.get(name, dict(rel=1e-10))), name
+    assert r.metrics["locked_up"] and r.metrics["reslips"] == 0  # t_end 5 s: locked to the end
+    # lock-up: the first crossing of |w| = w0, extrapolated from the last three slipping rows
+    d = dense_paper[lining]
+    t, w = d.t, d.speed["flywheel"] - d.speed["disc"]
+    (t_exit, t_lock), *_ = _crossings(t[t > d.contact_time], w[t > d.contact_time], 0.1)
+    assert r.metrics["lockup_time_s"] == pytest.approx(t_lock, abs=1e-8)
+
+
+# re-slips of the paper engagements to 9 s; each counted every exit from the band before, the
+# same but for C (erk: 10, the others 9: a grazing exit)
+PAPER_RESLIPS_9S = {"A": 10, "A-const": 1, "B": 5, "C": 9, "D": 0}
+
+
+@pytest.mark.parametrize("lining", ["A", "A-const", "B", "C", "D"])
+def test_paper_reslips_equal_an_independent_count_on_a_dense_trajectory(dense_paper, lining):
+    from clutchjudder.metrics import RESLIP_MIN_DURATION_S
+    d = dense_paper[lining]
+    count, margin = _independent_reslips(d, RESLIP_MIN_DURATION_S)
+    assert margin > 2e-5  # no interval within 20 us of the minimum: the count is not a tie
+    r = cj.simulate(d.params.replace(**{"solver.output_rate_hz": 1000.0}))
+    assert d.metrics["reslips"] == r.metrics["reslips"] == count == PAPER_RESLIPS_9S[lining]

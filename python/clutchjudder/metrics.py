@@ -3,21 +3,30 @@
 They are computed natively (cpp/metrics.cpp), by the same code for ``simulate`` and for the
 batch runner; this module documents them and wraps the signal helpers.
 
-Definitions (all on the output grid; the slip window is [contact, lock-up], or
+Definitions (on the output grid unless said otherwise; the slip window is [contact, lock-up], or
 [contact, t_end] when the clutch does not lock):
 
 - ``contact_time_s``: cushion contact, when the clamp load starts [s].
 - ``lockup_time_s``: first entry into the Karnopp band |omega| < omega0 after contact, located
   by the solver as a root [s]; NaN if it never locks. ``locked_up`` says which.
-- ``reslips``: exits from the band after lock-up (events located by the solver).
+- ``reslips``: slip intervals after lock-up that last at least {reslip_ms:g} ms. A slip interval
+  runs from an exit from the Karnopp band (a "slip" event, located by the solver) to the next
+  entry ("lock_up") or to t_end; a return to the band shorter than {reslip_ms:g} ms does not end
+  it (the intervals either side are one). With ``clutch.friction_model = "stick-slip"`` the
+  same with the stuck state for the band (its "slip" and "lock_up" events). From the event
+  times alone: the count does not depend on the output rate. Why not every exit: on a
+  grazing exit the solver's error decides whether |omega| crosses omega0 at all, so counting
+  every exit made the methods differ (on 7 of 240 randomised engagements between the default
+  method at rtol 1e-6 and Verner at 1e-10); such an exit lasts a small fraction of
+  {reslip_ms:g} ms, the break-aways of a stick-slip train 1-7 ms.
 - ``flywheel_drop_pct``: 100 (w_fly(0) - w_fly(t_lock)) / w_fly(0), w_fly(t_lock) linearly
   interpolated between output samples [%]; NaN without lock-up.
 - ``judder_frequency_hz``: frequency of the largest peak of the amplitude spectrum of the
   dynamic propeller-shaft torque in the slip window (linear trend removed, Hann window), in
-  the band 1-50 Hz (judder is 5-20 Hz, paper Sec. 1; the band stops below the higher
-  driveline modes, 69 Hz and up): located on a grid of 1/(8 T) for a window of T seconds and
-  refined by Newton's method on the continuous spectrum (golden section where it is not
-  concave); NaN if T < 0.25 s.
+  the band {band_lo:g}-{band_hi:g} Hz, ``JUDDER_BAND_HZ`` (judder is 5-20 Hz, paper Sec. 1; the
+  band stops below the higher driveline modes, 69 Hz and up): located on a grid of 1/(8 T) for
+  a window of T seconds and refined by Newton's method on the continuous spectrum (golden
+  section where it is not concave); NaN if T < {min_window:g} s.
 - dynamic propeller-shaft torque: T34 - M_f (J4 + J5 + J6) / (J1 + ... + J6), the shaft torque
   less the part that accelerates its downstream inertias as if the driven chain were rigid.
 - ``judder_torque_pp_Nm``: max - min of the dynamic propeller-shaft torque in the slip window.
@@ -48,6 +57,18 @@ if TYPE_CHECKING:
 RAD_S_TO_RPM = 60.0 / (2.0 * np.pi)
 METRIC_NAMES: tuple[str, ...] = tuple(_core.METRIC_NAMES)
 _INTEGER_METRICS = {"locked_up": bool, "reslips": int}
+#: Search band of ``judder_frequency_hz`` [Hz], (low, high): defined once, in the core.
+JUDDER_BAND_HZ: tuple[float, float] = tuple(float(f) for f in _core.JUDDER_BAND_HZ)
+#: Shortest slip window with a judder frequency [s] (the core's).
+MIN_SLIP_WINDOW_S: float = float(_core.MIN_SLIP_WINDOW_S)
+
+
+#: Shortest slip interval after lock-up that counts as a re-slip [s] (the core's).
+RESLIP_MIN_DURATION_S: float = float(_core.RESLIP_MIN_DURATION_S)
+
+# the numbers in the definitions above are the core's constants
+__doc__ = __doc__.format(band_lo=JUDDER_BAND_HZ[0], band_hi=JUDDER_BAND_HZ[1],
+                         min_window=MIN_SLIP_WINDOW_S, reslip_ms=RESLIP_MIN_DURATION_S * 1e3)
 
 
 def slip_window(result: Result) -> np.ndarray:
@@ -64,10 +85,16 @@ def dynamic_propshaft_torque(result: Result) -> np.ndarray:
     return result.torque["propeller_shaft"] - result.friction_torque * J[4:].sum() / J[1:].sum()
 
 
-def dominant_frequency(t: np.ndarray, x: np.ndarray, f_min: float = 1.0,
-                       f_max: float = 50.0) -> float:
-    """Frequency of the largest spectral peak of a uniformly sampled signal in [f_min, f_max] [Hz]."""
-    return float(_core.dominant_frequency(np.asarray(t, float), np.asarray(x, float), f_min, f_max))
+def dominant_frequency(t: np.ndarray, x: np.ndarray, f_min: float | None = None,
+                       f_max: float | None = None) -> float:
+    """Frequency of the largest spectral peak of a uniformly sampled signal in [f_min, f_max] [Hz].
+
+    The band defaults to the judder band ``JUDDER_BAND_HZ``, the core's (the one
+    ``compute_metrics`` uses for ``judder_frequency_hz``).
+    """
+    lo = JUDDER_BAND_HZ[0] if f_min is None else float(f_min)
+    hi = JUDDER_BAND_HZ[1] if f_max is None else float(f_max)
+    return float(_core.dominant_frequency(np.asarray(t, float), np.asarray(x, float), lo, hi))
 
 
 def oscillation(t: np.ndarray, x: np.ndarray, period: float) -> np.ndarray:
