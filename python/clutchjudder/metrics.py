@@ -17,8 +17,12 @@ Definitions (on the output grid unless said otherwise; the slip window is [conta
   times alone: the count does not depend on the output rate. Why not every exit: on a
   grazing exit the solver's error decides whether |omega| crosses omega0 at all, so counting
   every exit made the methods differ (on 7 of 240 randomised engagements between the default
-  method at rtol 1e-6 and Verner at 1e-10); such an exit lasts a small fraction of
-  {reslip_ms:g} ms, the break-aways of a stick-slip train 1-7 ms.
+  method at rtol 1e-6 and Verner at 1e-10, on 1 of 120 between imex and Verner at 1e-10);
+  the exits that made the difference lasted 0.07-0.3 ms, the break-aways of a stick-slip train
+  mostly 1-7 ms. The count agreed with Verner at 1e-10 on all 240 for the default method at
+  rtol 1e-6 and for imex and erk at 1e-8 (tests/test_reslips.py), but not for imex, erk and bdf
+  at rtol 1e-6 (6, 9 and 20 of 240): their slip after lock-up is off by up to 0.26, 0.05 and
+  0.44 rad/s there, more than the band is wide, which no definition from the trajectory undoes.
 - ``flywheel_drop_pct``: 100 (w_fly(0) - w_fly(t_lock)) / w_fly(0), w_fly(t_lock) linearly
   interpolated between output samples [%]; NaN without lock-up.
 - ``judder_frequency_hz``: frequency of the largest peak of the amplitude spectrum of the
