@@ -167,10 +167,12 @@ def _independent_metrics(r):
         "final_speed_rpm": wf[-1] * 60 / (2 * np.pi)}
 
 
-def _crossings(t, w, w0):
+def _crossings(t, w, w0, exact=False):
     """Intervals [exit, entry) with |w| > w0, each end extrapolated from the rows outside the band
     (quadratic through three when there are, else linear across): the slip is smooth outside,
-    while inside the stiff band it settles within a row."""
+    while inside the stiff band it settles within a row. Exact stick-slip (w0 ~ 0): the slip
+    grows as (t - t_break)^2 from a break-away (the friction torque is continuous there), so
+    the exits are extrapolated on sqrt|w|."""
     out = np.abs(w) > w0
     edges = np.flatnonzero(np.diff(out.astype(int)))
     starts, ends = list(edges[out[edges + 1]] + 1), list(edges[~out[edges + 1]])
@@ -178,9 +180,11 @@ def _crossings(t, w, w0):
         starts.insert(0, 0)
     if out[-1]:
         ends.append(len(t) - 1)
-    a = np.abs(w) - w0
+    a_entry = np.abs(w) - w0
+    a_exit = np.sqrt(np.abs(w)) - np.sqrt(w0) if exact else a_entry
 
     def cross(rows, lo, hi):
+        a = a_exit if rows[0] > lo else a_entry
         if len(rows) >= 3:
             c = np.polyfit(t[rows] - t[lo], a[rows], 2)
             r = np.roots(c)
@@ -203,7 +207,9 @@ def _independent_reslips(r, t_min):
     the band shorter than t_min bridged; and the closest a duration or gap came to t_min."""
     t, w = r.t, r.speed["flywheel"] - r.speed["disc"]
     after = t > r.lockup_time
-    iv = _crossings(t[after], w[after], r.params.clutch.karnopp_band)
+    # exact stick-slip: stuck rows have |w| < 1e-10 (rounding), slipping rows above 1e-6
+    exact = r.params.clutch.friction_model == "stick-slip"
+    iv = _crossings(t[after], w[after], 1e-9 if exact else r.params.clutch.karnopp_band, exact)
     merged = []
     for a, b in iv:
         if merged and a - merged[-1][1] < t_min:
@@ -212,14 +218,16 @@ def _independent_reslips(r, t_min):
             merged.append([a, b])
     spans = [b - a for a, b in merged] + [b[0] - a[1] for a, b in zip(iv, iv[1:], strict=False)]
     margin = min((abs(s - t_min) for s in spans), default=np.inf)
-    return sum(b - a >= t_min for a, b in merged), margin
+    return sum(b - a >= t_min for a, b in merged), margin, iv
 
 
 @pytest.fixture(scope="module")
 def dense_paper():
-    """The paper engagements to 9 s (re-slips after the release) at 20 kHz rows."""
-    return {lin: cj.simulate(cj.paper_parameters(lin).replace(
-        **{"solver.t_end": 9.0, "solver.output_rate_hz": 20000.0})) for lin in cj.PAPER_LININGS}
+    """The paper engagements to 9 s (re-slips after the release) at 20 kHz rows, by lining and
+    friction model."""
+    return {(lin, fm): cj.simulate(cj.paper_parameters(lin).replace(
+        **{"solver.t_end": 9.0, "solver.output_rate_hz": 20000.0, "clutch.friction_model": fm}))
+        for lin in cj.PAPER_LININGS for fm in ("karnopp", "stick-slip")}
 
 
 # measured: frequency 1e-7 Hz (the default 1 kHz rows), energy 2e-5 (the trapezoidal rule),
@@ -235,22 +243,31 @@ def test_paper_metrics_equal_an_independent_computation(paper_results, dense_pap
         assert r.metrics[name] == pytest.approx(v, **_TOLERANCES.get(name, dict(rel=1e-10))), name
     assert r.metrics["locked_up"] and r.metrics["reslips"] == 0  # t_end 5 s: locked to the end
     # lock-up: the first crossing of |w| = w0, extrapolated from the last three slipping rows
-    d = dense_paper[lining]
+    d = dense_paper[lining, "karnopp"]
     t, w = d.t, d.speed["flywheel"] - d.speed["disc"]
     (t_exit, t_lock), *_ = _crossings(t[t > d.contact_time], w[t > d.contact_time], 0.1)
     assert r.metrics["lockup_time_s"] == pytest.approx(t_lock, abs=1e-8)
 
 
-# re-slips of the paper engagements to 9 s; each counted every exit from the band before, the
-# same but for C (erk: 10, the others 9: a grazing exit)
-PAPER_RESLIPS_9S = {"A": 10, "A-const": 1, "B": 5, "C": 9, "D": 0}
+# re-slips of the paper engagements to 9 s. Counting every exit from the band gave A 11 (one
+# exit of under 1 ms), B 6, C 9 or 10 by the method (a grazing exit); stick-slip A 30, B 15.
+PAPER_RESLIPS_9S = {("A", "karnopp"): 10, ("A-const", "karnopp"): 1, ("B", "karnopp"): 5,
+                    ("C", "karnopp"): 9, ("D", "karnopp"): 0,
+                    ("A", "stick-slip"): 28, ("A-const", "stick-slip"): 3,
+                    ("B", "stick-slip"): 15, ("C", "stick-slip"): 18, ("D", "stick-slip"): 5}
 
 
-@pytest.mark.parametrize("lining", ["A", "A-const", "B", "C", "D"])
-def test_paper_reslips_equal_an_independent_count_on_a_dense_trajectory(dense_paper, lining):
+@pytest.mark.parametrize("case", list(PAPER_RESLIPS_9S), ids="-".join)
+def test_paper_reslips_equal_an_independent_count_on_a_dense_trajectory(dense_paper, case):
     from clutchjudder.metrics import RESLIP_MIN_DURATION_S
-    d = dense_paper[lining]
-    count, margin = _independent_reslips(d, RESLIP_MIN_DURATION_S)
-    assert margin > 2e-5  # no interval within 20 us of the minimum: the count is not a tie
+    d = dense_paper[case]
+    count, margin, iv = _independent_reslips(d, RESLIP_MIN_DURATION_S)
+    # conclusive only if no duration or gap is nearer the minimum than the crossings' error:
+    # measured 7 us at most against the events, the nearest 5.9 us (A, stick-slip: 1.0059 ms)
+    ends = [e.t for e in d.events if e.kind in ("slip", "lock_up") and e.t > d.lockup_time]
+    crossings = np.ravel(iv)[:len(ends)]
+    assert len(crossings) == len(ends)
+    error = np.abs(crossings - ends).max(initial=0.0)
+    assert error < 1e-5 and margin > 2 * error
     r = cj.simulate(d.params.replace(**{"solver.output_rate_hz": 1000.0}))
-    assert d.metrics["reslips"] == r.metrics["reslips"] == count == PAPER_RESLIPS_9S[lining]
+    assert d.metrics["reslips"] == r.metrics["reslips"] == count == PAPER_RESLIPS_9S[case]

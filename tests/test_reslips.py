@@ -93,3 +93,14 @@ def test_reslip_counts_agree_with_exact_stick_slip(index):
     counts = {m: cj.simulate(p.replace(**{"solver.method": m, **kw})).metrics["reslips"]
               for m, kw in METHODS.items() if m != "bdf"}
     assert len(set(counts.values())) == 1 and counts["auto"] > 0, counts
+
+
+@pytest.mark.parametrize("friction_model", ["karnopp", "stick-slip"])
+@pytest.mark.parametrize("lining", cj.PAPER_LININGS)
+def test_paper_reslip_counts_agree_between_methods(lining, friction_model):
+    # the paper engagements to 9 s (tests/test_metrics.py pins the counts to a dense trajectory)
+    p = cj.paper_parameters(lining).replace(**{"solver.t_end": 9.0,
+                                               "clutch.friction_model": friction_model})
+    counts = {m: cj.simulate(p.replace(**{"solver.method": m, **kw})).metrics["reslips"]
+              for m, kw in METHODS.items()}
+    assert len(set(counts.values())) == 1, counts
