@@ -271,3 +271,30 @@ def test_paper_reslips_equal_an_independent_count_on_a_dense_trajectory(dense_pa
     assert error < 1e-5 and margin > 2 * error
     r = cj.simulate(d.params.replace(**{"solver.output_rate_hz": 1000.0}))
     assert d.metrics["reslips"] == r.metrics["reslips"] == count == PAPER_RESLIPS_9S[case]
+
+
+def test_reslip_count_on_synthetic_events():
+    # the definition on hand-made events: lock-up at 5 s, then (kind, t) pairs
+    from clutchjudder import _core
+    p = cj.paper_parameters("B")
+    model = p.to_native()
+    k = _core.EVENT_KINDS
+    t = np.linspace(model.contact_time, 6.0, 50)
+    rows = _rows(t, speed_flywheel=100.0)
+    events = [(4.0, "slip", 1), (4.1, "lock_up", 0),  # a lock-up before contact does not count
+              (5.0, "lock_up", 0),
+              (5.1, "slip", 1), (5.1005, "lock_up", 0),  # 0.5 ms: grazing, not counted
+              (5.2, "slip", 1), (5.2008, "lock_up", 0),  # 0.8 ms, back in the band 0.3 ms,
+              (5.2011, "slip", 1), (5.2016, "lock_up", 0),  # out 0.5 ms: one of 1.6 ms
+              (5.3, "slip", 1), (5.3004, "slip", -1), (5.3012, "lock_up", 0),  # 1.2 ms, reversing
+              (5.5, "slip", -1), (5.50105, "lock_up", 0),  # 1.05 ms: counted
+              (5.9995, "slip", 1)]  # open at t_end, 0.5 ms: not counted
+    ev = np.array([(tt, k[kind], v) for tt, kind, v in events], dtype=float)
+    m = dict(zip(_core.METRIC_NAMES, _core.compute_metrics(
+        model, rows, ev, p.vehicle.travel_per_input_radian), strict=True))
+    assert m["lockup_time_s"] == 5.0
+    assert m["reslips"] == 3
+    ev[-1, 0] = 5.9985  # 1.5 ms before t_end: counted
+    m = dict(zip(_core.METRIC_NAMES, _core.compute_metrics(
+        model, rows, ev, p.vehicle.travel_per_input_radian), strict=True))
+    assert m["reslips"] == 4
