@@ -70,9 +70,10 @@ MIN_SLIP_WINDOW_S: float = float(_core.MIN_SLIP_WINDOW_S)
 #: Shortest slip interval after lock-up that counts as a re-slip [s] (the core's).
 RESLIP_MIN_DURATION_S: float = float(_core.RESLIP_MIN_DURATION_S)
 
-# the numbers in the definitions above are the core's constants
-__doc__ = __doc__.format(band_lo=JUDDER_BAND_HZ[0], band_hi=JUDDER_BAND_HZ[1],
-                         min_window=MIN_SLIP_WINDOW_S, reslip_ms=RESLIP_MIN_DURATION_S * 1e3)
+# the numbers in the definitions above are the core's constants (no docstring under -OO)
+if __doc__:
+    __doc__ = __doc__.format(band_lo=JUDDER_BAND_HZ[0], band_hi=JUDDER_BAND_HZ[1],
+                             min_window=MIN_SLIP_WINDOW_S, reslip_ms=RESLIP_MIN_DURATION_S * 1e3)
 
 
 def slip_window(result: Result) -> np.ndarray:
