@@ -111,7 +111,8 @@ const std::array<const char*, kMetrics>& metric_names() {
       "contact_time_s",        "lockup_time_s",        "locked_up",
       "reslips",               "flywheel_drop_pct",    "judder_frequency_hz",
       "judder_torque_pp_Nm",   "gearbox_speed_pp_rpm", "vehicle_accel_pp_mps2",
-      "energy_dissipated_J",   "max_friction_torque_Nm", "final_speed_rpm"};
+      "energy_dissipated_J",   "max_friction_torque_Nm", "final_speed_rpm",
+      "judder_frequency_reliable"};
   return names;
 }
 
@@ -283,6 +284,9 @@ void compute_metrics(const ModelData& m, const double* rows, int n_rows, const E
   const double f = dominant_frequency(tw.data(), torque_dyn.data(), nw, kJudderBandLow,
                                       kJudderBandHigh);
   out[MetricJudderFrequency] = f;
+  // at least kMinJudderPeriods periods of f in the slip window (0 without a frequency)
+  out[MetricJudderFrequencyReliable] =
+      nw > 1 && std::isfinite(f) && f * (tw[nw - 1] - tw[0]) >= kMinJudderPeriods ? 1.0 : 0.0;
   out[MetricJudderTorquePP] = peak_to_peak(torque_dyn);
   if (nw > 0) {
     std::vector<double> osc = oscillation(tw.data(), gearbox.data(), nw, 1.0 / f);

@@ -23,6 +23,7 @@ enum Metric : int {
   MetricEnergyDissipated,   // [J]
   MetricMaxFrictionTorque,  // [N m]
   MetricFinalSpeed,         // [rpm]
+  MetricJudderFrequencyReliable,  // 0 / 1: the slip window holds >= kMinJudderPeriods periods
   kMetrics
 };
 
@@ -34,6 +35,9 @@ const std::array<const char*, kMetrics>& metric_names();
 constexpr double kJudderBandLow = 1.0;    // [Hz]
 constexpr double kJudderBandHigh = 50.0;  // [Hz]
 constexpr double kMinWindow = 0.25;       // shortest slip window for a frequency [s]
+// judder_frequency_reliable: the slip window [s] times the judder frequency [Hz] is at least
+// this many periods (with fewer, the spectral peak is too broad to separate nearby modes).
+constexpr double kMinJudderPeriods = 3.0;
 
 // Re-slips after lock-up: an interval out of the Karnopp band (exact stick-slip: out of the
 // stuck state), from a slip event to the next lock-up event or the end of the run, is a re-slip

@@ -167,3 +167,13 @@ def test_python_m_clutchjudder():
         capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "lock-up time" in proc.stdout and "paper lining C" in proc.stdout
+
+
+def test_simulate_warns_beside_an_unreliable_judder_frequency(capsys):
+    assert main(["simulate", "--lining", "B", "--reading", "as-printed"]) == 0
+    line = re.search(r"^\s*judder frequency\s.*$", capsys.readouterr().out, re.MULTILINE)[0]
+    assert "WARNING: unreliable, fewer than 3 periods in the slip window" in line
+    assert main(["simulate", "--lining", "B"]) == 0
+    out = capsys.readouterr().out
+    assert "WARNING" not in re.search(r"^\s*judder frequency\s.*$", out, re.MULTILINE)[0]
+    assert re.search(r"judder frequency reliable \(>= 3 periods\)\s+yes", out)

@@ -298,3 +298,45 @@ def test_reslip_count_on_synthetic_events():
     m = dict(zip(_core.METRIC_NAMES, _core.compute_metrics(
         model, rows, ev, p.vehicle.travel_per_input_radian), strict=True))
     assert m["reslips"] == 4
+
+
+# ---- judder_frequency_reliable -------------------------------------------------------------
+
+def _native_metrics(window_s, f_hz):
+    """compute_metrics on synthetic rows: a sinusoid of f_hz in a slip window of window_s."""
+    from clutchjudder import _core
+    p = cj.paper_parameters("B")
+    model = p.to_native()
+    t = model.contact_time + np.arange(0, window_s, 1e-3)
+    rows = _rows(t, speed_flywheel=100.0, torque_propeller_shaft=np.sin(2 * np.pi * f_hz * t))
+    m = _core.compute_metrics(model, rows, np.empty((0, 3)), p.vehicle.travel_per_input_radian)
+    return cj.metrics.metrics_dict(m)
+
+
+def test_judder_frequency_reliable_needs_three_periods_in_the_slip_window():
+    assert cj.metrics.MIN_JUDDER_PERIODS == 3.0
+    long = _native_metrics(1.0, 7.0)   # 7 periods
+    assert long["judder_frequency_hz"] == pytest.approx(7.0, abs=1e-2)
+    assert long["judder_frequency_reliable"] is True
+    short = _native_metrics(0.4, 5.0)  # 2 periods: a frequency, but not a reliable one
+    assert np.isfinite(short["judder_frequency_hz"])
+    assert short["judder_frequency_reliable"] is False
+    none = _native_metrics(0.2, 7.0)   # shorter than the minimum window: no frequency
+    assert np.isnan(none["judder_frequency_hz"]) and none["judder_frequency_reliable"] is False
+
+
+def test_judder_frequency_reliable_on_the_paper_cases(paper_results):
+    b = paper_results["B"].metrics
+    window = b["lockup_time_s"] - b["contact_time_s"]
+    assert b["judder_frequency_reliable"] is True and b["judder_frequency_hz"] * window >= 3
+    # the as-printed reading: about 2 Hz in a 0.55 s window, fewer than 3 periods
+    r = cj.simulate(cj.paper_parameters("B", "as-printed"))
+    m = r.metrics
+    assert m["judder_frequency_hz"] * (m["lockup_time_s"] - m["contact_time_s"]) < 3
+    assert m["judder_frequency_reliable"] is False
+
+
+def test_run_batch_carries_judder_frequency_reliable():
+    from clutchjudder.batch import run_batch
+    b = run_batch([cj.paper_parameters("B"), cj.paper_parameters("B", "as-printed")])
+    assert list(b.metrics["judder_frequency_reliable"]) == [1.0, 0.0]

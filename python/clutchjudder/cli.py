@@ -25,29 +25,15 @@ import tomllib
 from collections.abc import Sequence
 from typing import Any
 
+from ._common import METRIC_LABELS as _METRICS
+from ._common import SUFFIX_UNITS as _SUFFIX_UNITS
+from ._common import json_ready as _json_ready
 from .errors import IntegrationError, ParameterError
 from .friction import PAPER_LININGS
 from .topology import STIFFNESS_READINGS
 
 EXIT_ERROR = 2
 
-# metric key -> (label, unit, format); metrics not listed here are printed by key.
-_METRICS: dict[str, tuple[str, str, str]] = {
-    "contact_time_s": ("cushion contact", "s", ".4f"),
-    "lockup_time_s": ("lock-up time", "s", ".4f"),
-    "locked_up": ("locked up", "", ""),
-    "reslips": ("re-slips after lock-up", "", "d"),
-    "flywheel_drop_pct": ("flywheel speed drop at lock-up", "%", ".2f"),
-    "judder_frequency_hz": ("judder frequency", "Hz", ".3f"),
-    "judder_torque_pp_Nm": ("dynamic propshaft torque p-p", "N m", ".2f"),
-    "gearbox_speed_pp_rpm": ("gearbox speed oscillation p-p", "rpm", ".2f"),
-    "vehicle_accel_pp_mps2": ("vehicle fore-aft acceleration p-p", "m/s^2", ".4f"),
-    "energy_dissipated_J": ("energy dissipated in the clutch", "J", ".1f"),
-    "max_friction_torque_Nm": ("max friction torque", "N m", ".2f"),
-    "final_speed_rpm": ("flywheel speed at end", "rpm", ".2f"),
-}
-_SUFFIX_UNITS = {"_s": "s", "_pct": "%", "_hz": "Hz", "_Nm": "N m", "_rpm": "rpm",
-                 "_mps2": "m/s^2", "_J": "J"}
 
 
 class _CliError(Exception):
@@ -162,6 +148,9 @@ def _metric_rows(metrics: dict[str, Any]) -> list[tuple[str, str, str]]:
             text = f"{value:{spec or '.6g'}}"
         else:
             text = str(value)
+        if key == "judder_frequency_hz" and metrics.get("judder_frequency_reliable") is False \
+                and text != "n/a":
+            unit += "  WARNING: unreliable, fewer than 3 periods in the slip window"
         rows.append((label, text, unit))
     return rows
 
@@ -234,18 +223,6 @@ def _read_toml(loader, path, what: str, malformed: bool = False):
             raise
         raise _CliError(f"{path}: malformed {what} ({e})") from None
 
-
-def _json_ready(x: Any) -> Any:
-    """NaN and infinities as null, tuples as lists, numpy scalars as Python numbers."""
-    if isinstance(x, dict):
-        return {str(k): _json_ready(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_ready(v) for v in x]
-    if hasattr(x, "item") and not isinstance(x, (str, bytes)):  # numpy scalar
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 # ---- commands -----------------------------------------------------------------------------

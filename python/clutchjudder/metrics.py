@@ -31,6 +31,11 @@ Definitions (on the output grid unless said otherwise; the slip window is [conta
   band stops below the higher driveline modes, 69 Hz and up): located on a grid of 1/(8 T) for
   a window of T seconds and refined by Newton's method on the continuous spectrum (golden
   section where it is not concave); NaN if T < {min_window:g} s.
+- ``judder_frequency_reliable``: whether the slip window of T seconds holds at least
+  {min_periods:g} periods of ``judder_frequency_hz`` (f T >= {min_periods:g}); False without a
+  frequency. With fewer periods the spectral peak (main lobe 4/T wide) is too broad to tell the
+  judder mode from a neighbour: on a short window a 3.3 Hz mode can read as 2 Hz. A bool; a
+  0/1 column in batches and sweeps.
 - dynamic propeller-shaft torque: T34 - M_f (J4 + J5 + J6) / (J1 + ... + J6), the shaft torque
   less the part that accelerates its downstream inertias as if the driven chain were rigid.
 - ``judder_torque_pp_Nm``: max - min of the dynamic propeller-shaft torque in the slip window.
@@ -54,18 +59,20 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import _core
+from ._common import METRIC_NAMES, metrics_dict
 
 if TYPE_CHECKING:
     from .result import Result
 
 RAD_S_TO_RPM = 60.0 / (2.0 * np.pi)
-METRIC_NAMES: tuple[str, ...] = tuple(_core.METRIC_NAMES)
-_INTEGER_METRICS = {"locked_up": bool, "reslips": int}
 #: Search band of ``judder_frequency_hz`` [Hz], (low, high): defined once, in the core.
 JUDDER_BAND_HZ: tuple[float, float] = tuple(float(f) for f in _core.JUDDER_BAND_HZ)
 #: Shortest slip window with a judder frequency [s] (the core's).
 MIN_SLIP_WINDOW_S: float = float(_core.MIN_SLIP_WINDOW_S)
 
+
+#: Fewest periods of the judder frequency in the slip window for ``judder_frequency_reliable``.
+MIN_JUDDER_PERIODS: float = float(_core.MIN_JUDDER_PERIODS)
 
 #: Shortest slip interval after lock-up that counts as a re-slip [s] (the core's).
 RESLIP_MIN_DURATION_S: float = float(_core.RESLIP_MIN_DURATION_S)
@@ -73,7 +80,8 @@ RESLIP_MIN_DURATION_S: float = float(_core.RESLIP_MIN_DURATION_S)
 # the numbers in the definitions above are the core's constants (no docstring under -OO)
 if __doc__:
     __doc__ = __doc__.format(band_lo=JUDDER_BAND_HZ[0], band_hi=JUDDER_BAND_HZ[1],
-                             min_window=MIN_SLIP_WINDOW_S, reslip_ms=RESLIP_MIN_DURATION_S * 1e3)
+                             min_window=MIN_SLIP_WINDOW_S, min_periods=MIN_JUDDER_PERIODS,
+                             reslip_ms=RESLIP_MIN_DURATION_S * 1e3)
 
 
 def slip_window(result: Result) -> np.ndarray:
@@ -111,17 +119,7 @@ def oscillation(t: np.ndarray, x: np.ndarray, period: float) -> np.ndarray:
     return _core.oscillation(np.asarray(t, float), np.asarray(x, float), float(period))
 
 
-def metrics_dict(values: np.ndarray) -> dict[str, float]:
-    """Name the native metric vector; ``locked_up`` as bool and ``reslips`` as int."""
-    out: dict[str, float] = {}
-    for name, v in zip(METRIC_NAMES, values, strict=True):
-        kind = _INTEGER_METRICS.get(name)
-        out[name] = kind(v) if kind is not None and np.isfinite(v) else float(v)
-    return out
-
 
 def compute_metrics(result: Result) -> dict[str, float]:
-    """The metrics of a result (natively, from its rows and events)."""
-    values = _core.compute_metrics(result.native_model, result.data, result.raw_events,
-                                   result.params.vehicle.travel_per_input_radian)
-    return metrics_dict(values)
+    """The metrics of a result (natively, from its rows and events): ``result.metrics``, a copy."""
+    return dict(result.metrics)
