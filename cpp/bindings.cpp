@@ -233,6 +233,7 @@ PYBIND11_MODULE(_core, mod) {
   mod.attr("JUDDER_BAND_HZ") = py::make_tuple(kJudderBandLow, kJudderBandHigh);
   mod.attr("MIN_SLIP_WINDOW_S") = kMinWindow;
   mod.attr("RESLIP_MIN_DURATION_S") = kReslipMinDuration;
+  mod.attr("MIN_JUDDER_PERIODS") = kMinJudderPeriods;
 
   py::class_<ModelData>(mod, "Model", "Flattened model data (SI) as the native core uses it.")
       .def(py::init(&make_model), py::arg("inertia"), py::arg("shaft_stiffness"),
