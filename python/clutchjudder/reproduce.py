@@ -629,7 +629,7 @@ def reproduce(out_dir: str | Path, *, output_rate_hz: float = 1000.0, rtol: floa
     False to skip; ``progress``: True for a progress line on stderr, a callable
     ``(label, i, n)``, or False/None for silence. Returns a :class:`Reproduction`.
     """
-    from .cli import _json_ready
+    from ._common import json_ready as _json_ready
     from .errors import ParameterError
     from .plotting import check_dpi, plot_engagement, save_figure
 

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _core
+from ._common import metrics_dict
 from .topology import BODIES, COMPLIANCES
 
 if TYPE_CHECKING:
@@ -182,9 +183,9 @@ class Result:
     @cached_property
     def metrics(self) -> dict[str, float]:
         """Judder metrics (definitions in :mod:`clutchjudder.metrics`)."""
-        from .metrics import compute_metrics
-
-        return compute_metrics(self)
+        values = _core.compute_metrics(self.native_model, self.data, self.raw_events,
+                                       self.params.vehicle.travel_per_input_radian)
+        return metrics_dict(values)
 
     # ---- output -----------------------------------------------------------------------
     def to_pandas(self):

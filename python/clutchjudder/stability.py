@@ -1389,7 +1389,7 @@ def analyse(params: ClutchParameters, clamp_load: float | None = None,
     if out_dir is not None:
         import json
 
-        from .cli import _json_ready
+        from ._common import json_ready as _json_ready
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)

@@ -50,6 +50,7 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy import special
 
+from ._common import INDEXED_NAME
 from .errors import ParameterError
 from .parameters import ClutchParameters, paper_parameters
 
@@ -72,7 +73,7 @@ REJECTED_DIR = "rejected"
 _CHUNK_RE = re.compile(r"^part-(\d{12})-(\d{12})\.parquet$")
 _FP_KEY = b"clutchjudder.fingerprint"
 _RANGE_KEY = b"clutchjudder.range"
-_INDEXED = re.compile(r"^(?P<path>[A-Za-z_][A-Za-z0-9_.\-]*)\[(?P<i>\d+)\]$")
+_INDEXED = INDEXED_NAME
 _U_MIN = 2.0**-54  # unit samples are kept in [_U_MIN, 1 - _U_MIN]: ppf(0) may be infinite
 _LOG = logging.getLogger(__name__)
 

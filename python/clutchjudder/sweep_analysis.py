@@ -26,6 +26,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats
 
+from ._common import METRIC_LABELS as _METRICS
+from ._common import SUFFIX_UNITS as _SUFFIX_UNITS
 from .sweep import SweepResult
 
 if TYPE_CHECKING:
@@ -273,10 +275,6 @@ def sobol_indices(result: Any, metric: str, *, confidence: float = 0.95, seed: i
 
 # ---- figures --------------------------------------------------------------------------------
 def _label(name: str) -> str:
-    try:
-        from .cli import _METRICS, _SUFFIX_UNITS
-    except ImportError:  # pragma: no cover
-        return name
     if name in _METRICS:
         label, unit, _ = _METRICS[name]
         return f"{label} [{unit}]" if unit else label
@@ -521,7 +519,7 @@ def write_report(result: Any, out: str | Path | None = None, *, metric: str | No
 
 
 def _base_value(base: Any, name: str) -> Any:
-    from .sweep import _INDEXED
+    from ._common import INDEXED_NAME as _INDEXED
 
     m = _INDEXED.match(name)
     if m:
