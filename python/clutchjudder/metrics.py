@@ -62,7 +62,7 @@ from . import _core
 from ._common import METRIC_NAMES, metrics_dict
 
 if TYPE_CHECKING:
-    from .result import Result
+    from . import Result  # type-only, via the package: Result.plot imports plotting, which imports us
 
 RAD_S_TO_RPM = 60.0 / (2.0 * np.pi)
 #: Search band of ``judder_frequency_hz`` [Hz], (low, high): defined once, in the core.

@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from .metrics import RAD_S_TO_RPM, dynamic_propshaft_torque
 
 if TYPE_CHECKING:
-    from . import Result  # the public type (type-only: Result.plot imports this module)
+    from . import Result  # type-only, via the package: Result.plot imports this module
 
 # (body, legend label, colour, line style, width) for the speed panel.
 _SPEEDS = (
