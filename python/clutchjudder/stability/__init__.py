@@ -55,16 +55,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._fields import is_number
-from .errors import ParameterError
-from .friction import FrictionMaterial
-from .topology import BODIES, COMPLIANCES
+from .._fields import is_number
+from ..errors import ParameterError
+from ..friction import FrictionMaterial
+from ..topology import BODIES, COMPLIANCES
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from .parameters import ClutchParameters
-    from .result import Result
+    from ..parameters import ClutchParameters
+    from ..result import Result
 
 # The paper's initial slip speed at the mean radius: 1000 rpm at R = 0.1 m [m/s] (MODEL.md 3, 5).
 PAPER_SLIP_SPEED = 0.1 * 1000.0 * 2.0 * math.pi / 60.0
@@ -315,7 +315,7 @@ def _damper_stiffness_at(params: ClutchParameters, twist: np.ndarray) -> np.ndar
 
 def _undamped_judder_mode(params: ClutchParameters, damper_stage: str) -> tuple[np.ndarray, float]:
     """Mass-normalised lowest mode of the slipping chain over all 7 bodies (flywheel 0)."""
-    from .modes import modes
+    from ..modes import modes
 
     m = modes(params, "slipping", damper_stage)
     phi = np.concatenate([[0.0], m.mode_shapes[m.rigid_body_modes]])
@@ -439,7 +439,7 @@ def linearise(params: ClutchParameters, slip_speed: float, clamp_load: float, *,
     torsional damper across the friction faces [N m s/rad] (analysis only); ``torque_cap``:
     apply the engine-torque cap (capped friction has no slope).
     """
-    from .modes import DAMPER_STAGES
+    from ..modes import DAMPER_STAGES
 
     if damper_stage not in DAMPER_STAGES:
         raise ParameterError("damper_stage", damper_stage, f"must be one of {DAMPER_STAGES}")
@@ -554,7 +554,7 @@ def along_engagement(result: Result) -> EngagementStability:
     native core has them (its ``capped`` and ``friction_region`` columns); with the exact
     stick-slip model the stuck disc is a rigid joint (STUCK_DAMPING).
     """
-    from .metrics import slip_window
+    from ..metrics import slip_window
 
     p = result.params
     R, nf, w0 = p.clutch.mean_radius, p.clutch.friction_faces, p.clutch.karnopp_band
@@ -679,7 +679,7 @@ class GrowthEstimate:
 def _envelope(t: np.ndarray, x: np.ndarray, f0: float):
     from scipy.signal import find_peaks
 
-    from .metrics import oscillation
+    from ..metrics import oscillation
 
     dt = float(np.median(np.diff(t)))
     n = int(round(1.0 / (f0 * dt)))
@@ -726,7 +726,7 @@ def envelope_growth(t: np.ndarray, x: np.ndarray, window: tuple[float, float] | 
     """
     from scipy.optimize import least_squares
 
-    from .metrics import dominant_frequency
+    from ..metrics import dominant_frequency
 
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
@@ -790,7 +790,7 @@ def constant_slope_case(dmu_dv: float = -0.04, mu_at_zero: float | None = None,
     crossed until lock-up, so the equations are linear with a constant input: the judder mode
     grows (or decays) at exactly the rate of the linearised analysis.
     """
-    from .parameters import paper_parameters
+    from ..parameters import paper_parameters
 
     p = paper_parameters("A") if base is None else base
     mu0 = (0.5 if dmu_dv < 0 else 0.2) if mu_at_zero is None else float(mu_at_zero)
@@ -874,8 +874,8 @@ def validate_growth(params: ClutchParameters, window: tuple[float, float] | None
     """Simulate ``params`` and compare the judder mode's linear growth rate and frequency
     with those of the simulated dynamic propeller-shaft torque in ``window`` [s] (default:
     0.2 s after the end of the pedal release to 0.2 s before lock-up, or the end)."""
-    from .metrics import dynamic_propshaft_torque
-    from .simulate import simulate
+    from ..metrics import dynamic_propshaft_torque
+    from ..simulate import simulate
 
     r = simulate(params, rtol=rtol, atol=rtol * 1e-2, output_rate_hz=output_rate_hz)
     es = along_engagement(r)
@@ -897,8 +897,8 @@ def validate_growth(params: ClutchParameters, window: tuple[float, float] | None
 def standard_validations(base: ClutchParameters | None = None) -> list[GrowthValidation]:
     """The three built cases: a falling lining (judder grows), a rising one (it decays) and
     the falling one with propeller-shaft damping (slower growth, as Eq. 2 says)."""
-    from .modes import modes
-    from .parameters import paper_parameters
+    from ..modes import modes
+    from ..parameters import paper_parameters
 
     # 400 N for the 6.96 Hz mode (paper-7hz); 200 N, a slip twice as long, when the mode is
     # below 5 Hz (as-printed: 3.34 Hz), so that the window holds about 10 periods either way
@@ -1063,7 +1063,7 @@ def sensitivity(params: ClutchParameters, parameter: str, values: Sequence[float
                 output_rate_hz: float = 1000.0, progress=None) -> Sensitivity:
     """Simulate ``params`` with ``parameter`` (a dotted name) at each of ``values``; each run
     lasts until ``t_after_release`` [s] after the end of the pedal release."""
-    from .simulate import simulate
+    from ..simulate import simulate
 
     vals = np.asarray(values, dtype=float)
     out: dict[str, list[float]] = {k: [] for k in (*SENSITIVITY_METRICS, "slip_duration_s",
@@ -1124,7 +1124,7 @@ def plot_friction_curves(linings: Sequence[FrictionMaterial | str] | None = None
     """mu(v) and dmu/dv of the linings (default: the paper's five) over 0..``v_max`` [m/s],
     with the unstable ranges of Eq. 2 shaded on the slope panel (c = ``damping`` [N s/m] at
     ``clamp_load`` [N]; with c = 0 the boundary is dmu/dv = 0)."""
-    from .friction import PAPER_LININGS
+    from ..friction import PAPER_LININGS
 
     mats = [_lining(x) for x in (linings or list(PAPER_LININGS))]
     fig = fig or _new_figure(9.0, 7.0)
@@ -1287,7 +1287,7 @@ def plot_growth_validation(validations: Sequence[GrowthValidation],
                            fig: Figure | None = None) -> Figure:
     """Each validation case: the simulated dynamic propeller-shaft torque in its window with
     the predicted envelope exp(predicted rate t) through the first measured peak."""
-    from .metrics import dynamic_propshaft_torque
+    from ..metrics import dynamic_propshaft_torque
 
     fig = fig or _new_figure(10.0, 3.2 * len(validations))
     axes = np.atleast_1d(fig.subplots(len(validations), 1))
@@ -1333,8 +1333,8 @@ def analyse(params: ClutchParameters, clamp_load: float | None = None,
     (criterion, maps, engagement stability, sensitivities) and ``stability.json`` written
     there. ``progress(label, i, n)`` is called as the steps finish.
     """
-    from .plotting import check_dpi, save_figure
-    from .simulate import simulate
+    from ..plotting import check_dpi, save_figure
+    from ..simulate import simulate
 
     if out_dir is not None:
         check_dpi(dpi)  # before the runs, not after them
@@ -1389,7 +1389,7 @@ def analyse(params: ClutchParameters, clamp_load: float | None = None,
     if out_dir is not None:
         import json
 
-        from ._common import json_ready as _json_ready
+        from .._common import json_ready as _json_ready
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
