@@ -50,9 +50,9 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy import special
 
-from ._common import INDEXED_NAME
-from .errors import ParameterError
-from .parameters import ClutchParameters, paper_parameters
+from .._common import INDEXED_NAME
+from ..errors import ParameterError
+from ..parameters import ClutchParameters, paper_parameters
 
 __all__ = [
     "DESIGNS", "MAX_CHUNK_SIZE", "MAX_DESIGN_VALUES", "MAX_LEVELS", "MAX_SAMPLES", "MAX_SPEC_BYTES",
@@ -575,7 +575,7 @@ def _base_from_dict(d: Any, root: Path | None) -> ClutchParameters:
         if "file" in d:
             import tomllib
 
-            from .fileio import load_parameters
+            from ..fileio import load_parameters
 
             path = Path(d["file"])
             if not path.is_absolute() and root is not None:
@@ -1036,7 +1036,7 @@ def load_sweep_spec(path: str | Path) -> SweepSpec:
 
 # ---- simulating a chunk (runs locally or on a Dask worker) ---------------------------------
 def _metric_names() -> tuple[str, ...]:
-    from .batch import METRIC_NAMES
+    from ..batch import METRIC_NAMES
 
     return tuple(METRIC_NAMES)
 
@@ -1044,7 +1044,7 @@ def _metric_names() -> tuple[str, ...]:
 def _batch(params: list[ClutchParameters], threads: int) -> dict[str, Any]:
     """run_batch on ``params``; if it raises, bisect so only the samples that make it raise
     are recorded as errors (a failure never loses other samples)."""
-    from .batch import run_batch
+    from ..batch import run_batch
 
     try:
         out = run_batch(params, threads=threads)
@@ -1326,7 +1326,7 @@ def _todo(done: list[tuple[int, int]], n: int, chunk: int) -> Iterator[tuple[int
 
 
 def _write_meta(root: Path, spec: SweepSpec, metric_names: Sequence[str], fingerprint: str) -> None:
-    from . import __version__
+    from .. import __version__
 
     meta = {"format": FORMAT, "spec": spec.to_dict(), "fingerprint": fingerprint,
             "n_samples": spec.n_samples, "inputs": list(spec.names), "metrics": list(metric_names),
@@ -1934,13 +1934,13 @@ class SweepResult:
     def probability(self, metric: str, threshold: float, **kwargs: Any):
         """Share of samples with ``metric`` above ``threshold``, with a confidence interval
         (see :func:`clutchjudder.sweep_analysis.probability`)."""
-        from .sweep_analysis import probability
+        from ..sweep_analysis import probability
 
         return probability(self, metric, threshold, **kwargs)
 
     def report(self, out: str | Path | None = None, **kwargs: Any) -> Path:
         """Write figures and a Markdown summary (see :func:`clutchjudder.sweep_analysis.write_report`)."""
-        from .sweep_analysis import write_report
+        from ..sweep_analysis import write_report
 
         return write_report(self, out=out, **kwargs)
 
