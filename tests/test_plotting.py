@@ -57,7 +57,8 @@ def test_lines_hold_the_result_data_over_the_default_range(result_b):
     assert speed_ax.get_xlim() == pytest.approx((t0, t1))
     assert lines["clamp_load"].axes is not speed_ax  # the twin right axis
     assert "rpm" in speed_ax.get_ylabel() and "[N]" in lines["clamp_load"].axes.get_ylabel()
-    assert "N m" in torque_ax.get_ylabel() and "[s]" in torque_ax.get_xlabel()
+    assert "N m" in torque_ax.get_ylabel()
+    assert "[s]" in lines["vehicle_acceleration"].axes.get_xlabel()  # the bottom panel
 
 
 def test_contact_and_lockup_are_marked(result_b):
@@ -65,7 +66,7 @@ def test_contact_and_lockup_are_marked(result_b):
     lines = [ln for ax in fig.axes for ln in ax.get_lines()]
     contact = [ln for ln in lines if ln.get_gid() == "event.contact"]
     lockup = [ln for ln in lines if ln.get_gid() == "event.lock-up"]
-    assert len(contact) == 2 and len(lockup) == 2  # one per panel
+    assert len(contact) == 2 and len(lockup) == 2  # speed and torque panels
     assert contact[0].get_xdata()[0] == result_b.contact_time
     assert lockup[0].get_xdata()[0] == result_b.lockup_time
     box = [t for ax in fig.axes for t in ax.texts if t.get_gid() == "metrics"]
@@ -86,7 +87,7 @@ def test_explicit_range_title_and_figure_reuse(result_b):
     np.testing.assert_allclose(line.get_ydata(), result_b.speed["disc"][sel] * RPM, rtol=1e-14)
     n_axes = len(fig.axes)
     result_b.plot(fig=fig)  # drawing again into the same figure replaces its content
-    assert len(fig.axes) == n_axes == 3
+    assert len(fig.axes) == n_axes == 5  # four panels and the clamp load's right axis
     with pytest.raises(ValueError, match="t_range"):
         plot_engagement(result_b, t_range=(4.7, 4.5))
 
@@ -119,3 +120,43 @@ def test_headless_without_pyplot(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MPLBACKEND")}
     subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=120)
     assert (tmp_path / "a.png").stat().st_size > 5_000
+
+
+def _patches(fig, gid):
+    return [p for ax in fig.axes for p in ax.patches if p.get_gid() == gid]
+
+
+def test_slip_and_acceleration_panels_and_the_metric_window(result_b):
+    r = result_b
+    fig = plot_engagement(r)
+    lines = lines_by_gid(fig)
+    sel = (r.t >= r.contact_time - 0.1) & (r.t <= r.t[-1])
+    np.testing.assert_allclose(lines["slip_speed"].get_ydata(), r.slip_speed[sel] * RPM, rtol=1e-14)
+    assert "slip speed [rpm]" in lines["slip_speed"].axes.get_ylabel()
+    J = r.params.inertias.as_array()
+    accel = r.torque["tyres"] / J[6] * r.params.vehicle.travel_per_input_radian
+    np.testing.assert_allclose(lines["vehicle_acceleration"].get_ydata(), accel[sel], rtol=1e-14)
+    assert "m/s" in lines["vehicle_acceleration"].axes.get_ylabel()
+    assert "vehicle_acceleration_dynamic" in lines
+    # the metric window: contact to lock-up, one shaded span per panel
+    spans = _patches(fig, "metric_window")
+    assert len(spans) == 4
+    x0 = spans[0].get_x()
+    assert x0 == pytest.approx(r.contact_time)
+    assert x0 + spans[0].get_width() == pytest.approx(r.lockup_time)
+    assert len(_patches(fig, "karnopp_band")) == 1
+    assert not _patches(fig, "reslip")  # none to 5 s
+
+
+def test_reslips_are_marked():
+    r = cj.simulate(cj.paper_parameters("B").replace(**{"solver.t_end": 9.0}), output_rate_hz=200)
+    n = r.metrics["reslips"]
+    assert n > 0
+    from clutchjudder.plotting import reslip_intervals
+    intervals = reslip_intervals(r)
+    assert len(intervals) == n and all(b > a > r.lockup_time for a, b in intervals)
+    fig = plot_engagement(r)
+    assert len(_patches(fig, "reslip")) == n
+    markers = lines_by_gid(fig)["event.reslips"]
+    np.testing.assert_allclose(markers.get_xdata(), [a for a, _ in intervals])
+    assert markers.axes is lines_by_gid(fig)["slip_speed"].axes
