@@ -12,9 +12,13 @@ from clutchjudder.batch import METRIC_NAMES
 from clutchjudder.sweep import Choice, Normal, SweepResult, SweepSpec, Uniform, _schema, sweep
 from clutchjudder.sweep_analysis import (
     clopper_pearson_interval,
+    input_label,
+    is_categorical,
+    level_statistics,
     plot_histogram,
     plot_scatter,
     plot_sensitivity,
+    plot_sobol,
     probability,
     rank_correlations,
     sobol_indices,
@@ -118,14 +122,45 @@ def test_rank_correlations_skip_failed_rows_and_constant_inputs():
     assert np.isnan(r.loc["a.c", "spearman"]) and (r["n"] == 5).all()
 
 
-def test_categorical_inputs_are_coded_in_spec_order():
+def test_categorical_inputs_get_per_level_statistics_and_no_rank_correlation():
     spec = SweepSpec({"lining": Choice(["D", "A", "C"]), "clutch.max_clamp_load": Uniform(5e3, 6e3)},
                      n=60, seed=2)
     order = {"D": 0.0, "A": 1.0, "C": 2.0}
     res = synthetic_result(spec, lambda s: np.array([order[v] for v in s["lining"]]) * 10
                            + s["clutch.max_clamp_load"] * 1e-4)
+    assert is_categorical(res, "lining") and not is_categorical(res, "clutch.max_clamp_load")
     r = rank_correlations(res, "judder_torque_pp_Nm")
-    assert r.index[0] == "lining" and r.loc["lining", "spearman"] > 0.9
+    assert list(r.index) == ["clutch.max_clamp_load"]  # no rank correlation for the lining
+    with pytest.raises(ValueError, match="categorical"):
+        rank_correlations(res, "judder_torque_pp_Nm", inputs=["lining"])
+    lv = level_statistics(res, "judder_torque_pp_Nm", "lining", threshold=10.5)
+    assert list(lv.index) == ["D", "A", "C"]  # spec order
+    y = res.to_pandas()
+    for lev in "DAC":
+        x = y.loc[y["lining"] == lev, "judder_torque_pp_Nm"]
+        assert lv.loc[lev, "n"] == len(x) and lv.loc[lev, "mean"] == pytest.approx(x.mean())
+        assert lv.loc[lev, "p_above"] == pytest.approx((x > 10.5).mean())
+    assert lv["n"].sum() == 60 and lv.loc["D", "p_above"] == 0.0 and lv.loc["C", "p_above"] == 1.0
+
+
+def test_a_factorial_design_reports_the_exact_share_without_an_interval():
+    spec = SweepSpec({"clutch.max_clamp_load": Choice([5000.0, 5500.0, 6000.0]),
+                      "engine.torque_cap": Choice([150.0, 250.0])}, design="factorial")
+    res = synthetic_result(spec, lambda s: s["clutch.max_clamp_load"] / 1000.0)
+    pr = probability(res, "judder_torque_pp_Nm", 5.2)
+    assert (pr.k, pr.n, pr.estimate) == (4, 6, pytest.approx(4 / 6))
+    assert pr.method == "exact" and np.isnan(pr.low) and np.isnan(pr.high)
+    assert "exact share of a deterministic design, no confidence interval" in str(pr)
+    rnd = synthetic_result(SweepSpec({"clutch.max_clamp_load": Uniform(5e3, 6e3)}, n=20),
+                           lambda s: s["clutch.max_clamp_load"] / 1000.0)
+    assert np.isfinite(probability(rnd, "judder_torque_pp_Nm", 5.2).low)
+
+
+def test_input_labels_have_names_and_units():
+    assert input_label("clutch.max_clamp_load") == "clutch: max clamp load [N]"
+    assert input_label("engagement.release_time") == "engagement: release time [s]"
+    assert input_label("compliances.tyres.stiffness") == "compliances tyres: stiffness [N m/rad]"
+    assert input_label("lining") == "lining"
 
 
 # ---- Sobol indices -----------------------------------------------------------------------------
@@ -174,7 +209,13 @@ def test_figures(small_sweep):
     assert len(fig.axes) == 1
     fig = plot_scatter(small_sweep, "judder_torque_pp_Nm", threshold=8.0)
     assert len(fig.axes) == 4
-    assert [t.get_text() for t in fig.axes[2].get_xticklabels()] == ["B", "C", "D"]
+    lining_ax = fig.axes[2]
+    ticks = [t.get_text() for t in lining_ax.get_xticklabels()]
+    assert [t.split("\n")[0] for t in ticks] == ["B", "C", "D"]  # one box and strip per level
+    strips = {c.get_gid() for c in lining_ax.collections}
+    assert {"strip.lining.B", "strip.lining.C", "strip.lining.D"} <= strips
+    assert "per level" in lining_ax.get_xlabel()
+    assert fig.axes[0].get_xlabel() == "clutch: max clamp load [N]"  # name and unit
     fig = plot_sensitivity(rank_correlations(small_sweep, "judder_torque_pp_Nm"))
     assert len(fig.axes) == 1
 
@@ -212,6 +253,32 @@ def test_report_of_a_saltelli_sweep_has_sobol_indices(tmp_path):
     res = sweep(spec, threads=2, out=tmp_path / "sal")
     text = write_report(res, threshold=8.0).read_text()
     assert "### Sobol indices of judder_torque_pp_Nm" in text and "| ST conf |" in text
+    assert "(figures/sobol.png)" in text
+    assert (res.path / "report" / "figures" / "sobol.png").stat().st_size > 5_000
+
+
+@needs_salib
+def test_sobol_bar_chart_has_both_orders_with_intervals_and_no_categorical_index():
+    spec = SweepSpec({"clutch.max_clamp_load": Uniform(5000.0, 6000.0),
+                      "engagement.release_time": Uniform(4.0, 5.0),
+                      "lining": Choice(["A", "B"])}, n=256, design="saltelli", seed=3)
+    res = synthetic_result(spec, lambda s: 2 * (s["clutch.max_clamp_load"] - 5000.0) / 1000.0
+                           + (s["engagement.release_time"] - 4.0))
+    si = sobol_indices(res, "judder_torque_pp_Nm")
+    assert "lining" not in si.index and len(si) == 2
+    fig = plot_sobol(si)
+    ax = fig.axes[0]
+    from matplotlib.container import BarContainer
+    bars = [c for c in ax.containers if isinstance(c, BarContainer)]
+    assert len(bars) == 2
+    for key in ("S1", "ST"):
+        (bar,) = [c for c in bars if c.patches[0].get_gid() == f"sobol.{key}"]
+        np.testing.assert_allclose([p.get_width() for p in bar.patches], si[key].to_numpy())
+        assert bar.errorbar is not None  # the confidence intervals
+        seg = bar.errorbar.lines[2][0].get_segments()
+        np.testing.assert_allclose([x1 - x0 for (x0, _), (x1, _) in seg], 2 * si[f"{key}_conf"])
+    assert {t.get_text() for t in ax.get_yticklabels()} == {"clutch: max clamp load [N]",
+                                                             "engagement: release time [s]"}
 
 
 def test_report_flags_an_incomplete_sweep(tmp_path):

@@ -5,7 +5,10 @@
 - :func:`rank_correlations`: Spearman rank correlation and partial rank correlation (PRCC)
   of a metric with every swept input, ranked.
 - :func:`sobol_indices`: first-order and total Sobol indices (SALib) of a Saltelli design.
-- :func:`plot_histogram`, :func:`plot_scatter`, :func:`plot_sensitivity`: matplotlib figures.
+- :func:`level_statistics`: per-level statistics of a categorical input (which gets no rank
+  correlation or Sobol index: its levels have no order).
+- :func:`plot_histogram`, :func:`plot_scatter`, :func:`plot_sensitivity`, :func:`plot_sobol`:
+  matplotlib figures (inputs labelled with name and unit; categorical inputs per level).
 - :func:`write_report`: all of it as figures, ``report.md`` and ``summary.json`` in a folder
   (``clutchjudder sweep-report DIR``).
 
@@ -27,6 +30,7 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from ._common import METRIC_LABELS as _METRICS
+from ._common import INDEXED_NAME
 from ._common import SUFFIX_UNITS as _SUFFIX_UNITS
 from .sweep import SweepResult
 
@@ -34,12 +38,16 @@ if TYPE_CHECKING:
     import pandas as pd
 
 __all__ = [
-    "Probability", "clopper_pearson_interval", "plot_histogram", "plot_scatter",
-    "plot_sensitivity", "probability", "rank_correlations", "sobol_indices", "wilson_interval",
+    "DETERMINISTIC_DESIGNS", "Probability", "clopper_pearson_interval", "input_label",
+    "is_categorical", "level_statistics", "plot_histogram", "plot_scatter", "plot_sensitivity",
+    "plot_sobol", "probability", "rank_correlations", "sobol_indices", "wilson_interval",
     "write_report",
 ]
 
 DEFAULT_METRIC = "judder_torque_pp_Nm"
+#: Designs that are not random samples (``factorial``: every combination of the levels once):
+#: their probability is the exact share of the grid, reported without a confidence interval.
+DETERMINISTIC_DESIGNS = ("factorial",)
 _META_COLUMNS = ("status", "flag", "message", "steps")
 
 
@@ -77,6 +85,16 @@ def _category_order(obj: Any, name: str, values: Any) -> list[Any]:
         if hasattr(d, "values"):
             return list(d.values)
     return sorted(set(values))
+
+
+def is_categorical(obj: Any, name: str, col: pd.Series | None = None) -> bool:
+    """Whether an input is categorical (a lining name, any non-numeric Choice): its levels
+    have no order, so no rank correlation or Sobol index is given for it, only per-level
+    statistics (:func:`level_statistics`). A Choice of numbers is an ordinary numeric input."""
+    res = _as_result(obj)
+    if res is not None and name in res.spec.parameters:
+        return not res.spec.parameters[name].numeric
+    return col is not None and col.dtype.kind not in "fiu"
 
 
 def _numeric_input(obj: Any, name: str, col: pd.Series) -> np.ndarray:
@@ -137,6 +155,10 @@ class Probability:
         if self.n_nan:
             extra.append(f"{self.n_nan} with no value excluded")
         tail = f"; {', '.join(extra)}" if extra else ""
+        if self.method == "exact":
+            return (f"P({self.metric} {op} {self.threshold:g}) = {self.estimate:.4g} (exact share "
+                    f"of a deterministic design, no confidence interval; {self.k} of {self.n} "
+                    f"samples{tail})")
         return (f"P({self.metric} {op} {self.threshold:g}) = {self.estimate:.4g} "
                 f"[{self.low:.4g}, {self.high:.4g}] ({self.confidence:.0%} {self.method}; "
                 f"{self.k} of {self.n} samples{tail})")
@@ -147,6 +169,9 @@ def probability(result: Any, metric: str, threshold: float, *, above: bool = Tru
                 failed: str = "exclude") -> Probability:
     """The share of samples with ``metric`` above ``threshold`` (below with ``above=False``)
     and its confidence interval (``method`` "wilson" or "clopper-pearson").
+
+    For a deterministic design (``factorial``, :data:`DETERMINISTIC_DESIGNS`) the share is
+    exact for the grid: ``low`` and ``high`` are NaN and ``method`` is ``"exact"``.
 
     Samples that did not simulate are excluded (``failed="exclude"``) or counted as beyond
     the threshold (``failed="count"``, the conservative reading); simulated samples whose
@@ -175,6 +200,12 @@ def probability(result: Any, metric: str, threshold: float, *, above: bool = Tru
     if failed == "count":
         k += n_failed
         n += n_failed
+    res = _as_result(result)
+    if res is not None and res.spec.design in DETERMINISTIC_DESIGNS:
+        # every combination of the levels once: k / n is the exact share of the grid, not an
+        # estimate from random samples, so a binomial confidence interval would be meaningless
+        return Probability(metric, float(threshold), above, k, n, k / n if n else math.nan,
+                           math.nan, math.nan, confidence, "exact", n_failed, n_nan, failed)
     lo, hi = (wilson_interval if method == "wilson" else clopper_pearson_interval)(k, n, confidence)
     return Probability(metric, float(threshold), above, k, n, k / n if n else math.nan, lo, hi,
                        confidence, method, n_failed, n_nan, failed)
@@ -205,15 +236,24 @@ def rank_correlations(result: Any, metric: str, inputs: list[str] | None = None)
     """Spearman and partial rank correlation (PRCC) of ``metric`` with each input.
 
     Uses the simulated samples with a finite metric. Categorical inputs (lining names) are
-    coded by their order in the spec. Inputs that do not vary get NaN. Rows are sorted by
+    left out: a rank correlation of unordered levels depends on the order they are listed in
+    (see :func:`level_statistics`); naming one in ``inputs`` is a ValueError. Inputs that do
+    not vary get NaN. Rows are sorted by
     |PRCC| (then |Spearman|), largest first; columns: spearman, spearman_p, prcc, prcc_p, n.
     """
     import pandas as pd
 
     df = _frame(result)
-    names = list(inputs) if inputs is not None else _input_names(result, df)
     if metric not in df.columns:
         raise KeyError(f"no metric {metric!r} in the sweep")
+    if inputs is not None:
+        names = list(inputs)
+        cat = [nm for nm in names if is_categorical(result, nm, df[nm])]
+        if cat:
+            raise ValueError(f"{cat} categorical: no rank correlation for unordered levels; "
+                             "use level_statistics")
+    else:
+        names = [nm for nm in _input_names(result, df) if not is_categorical(result, nm, df[nm])]
     y = df[metric].to_numpy(dtype=float)
     keep = (df["status"] == "ok").to_numpy() & np.isfinite(y)
     x = np.column_stack([_numeric_input(result, nm, df[nm]) for nm in names]) if names else \
@@ -239,11 +279,43 @@ def rank_correlations(result: Any, metric: str, inputs: list[str] | None = None)
     return out.iloc[order]
 
 
+def level_statistics(result: Any, metric: str, name: str, *, threshold: float | None = None,
+                     above: bool = True) -> pd.DataFrame:
+    """Per-level statistics of ``metric`` for a (categorical) input ``name``: one row per level
+    in spec order with n, mean, std, median, min and max of the simulated samples with a
+    finite metric, and with ``threshold`` the share beyond it (``p_above`` or ``p_below``)."""
+    import pandas as pd
+
+    df = _frame(result)
+    if metric not in df.columns:
+        raise KeyError(f"no metric {metric!r} in the sweep")
+    if name not in df.columns:
+        raise KeyError(f"no input {name!r} in the sweep")
+    y = df[metric].to_numpy(dtype=float)
+    keep = (df["status"] == "ok").to_numpy() & np.isfinite(y)
+    col = df[name].to_numpy()
+    rows = []
+    levels = _category_order(result, name, df[name])
+    for lev in levels:
+        x = y[keep & (col == lev)]
+        row = {"n": int(x.size), "mean": x.mean() if x.size else math.nan,
+               "std": x.std(ddof=1) if x.size > 1 else math.nan,
+               "median": float(np.median(x)) if x.size else math.nan,
+               "min": x.min() if x.size else math.nan, "max": x.max() if x.size else math.nan}
+        if threshold is not None:
+            beyond = (x > threshold) if above else (x < threshold)
+            row["p_above" if above else "p_below"] = beyond.mean() if x.size else math.nan
+        rows.append(row)
+    return pd.DataFrame(rows, index=pd.Index(levels, name=name))
+
+
 def sobol_indices(result: Any, metric: str, *, confidence: float = 0.95, seed: int = 0) -> pd.DataFrame:
     """First-order (S1) and total (ST) Sobol indices of ``metric`` with their confidence
     half-widths, by SALib, for a sweep with ``design = "saltelli"``.
 
-    Needs the complete sweep with a finite metric in every row (SALib's estimators use the
+    Categorical inputs get no row (the variance split of unordered levels coded on [0, 1] is
+    an artefact of the coding; see :func:`level_statistics`). Needs the complete sweep with
+    a finite metric in every row (SALib's estimators use the
     rows' positions in the Saltelli sequence); raises ``ValueError`` naming the problem.
     """
     import pandas as pd
@@ -268,9 +340,11 @@ def sobol_indices(result: Any, metric: str, *, confidence: float = 0.95, seed: i
                "bounds": [[0.0, 1.0]] * len(spec.names)}
     si = salib_sobol.analyze(problem, y, calc_second_order=spec.second_order,
                              conf_level=confidence, seed=seed)
-    return pd.DataFrame({"S1": si["S1"], "S1_conf": si["S1_conf"], "ST": si["ST"],
-                         "ST_conf": si["ST_conf"]},
-                        index=pd.Index(list(spec.names), name="input")).sort_values("ST", ascending=False)
+    out = pd.DataFrame({"S1": si["S1"], "S1_conf": si["S1_conf"], "ST": si["ST"],
+                        "ST_conf": si["ST_conf"]},
+                       index=pd.Index(list(spec.names), name="input"))
+    out = out[[not is_categorical(res, nm) for nm in out.index]]  # no index for unordered levels
+    return out.sort_values("ST", ascending=False)
 
 
 # ---- figures --------------------------------------------------------------------------------
@@ -280,6 +354,24 @@ def _label(name: str) -> str:
         return f"{label} [{unit}]" if unit else label
     unit = next((u for s, u in _SUFFIX_UNITS.items() if name.endswith(s)), "")
     return f"{name} [{unit}]" if unit else name
+
+
+def _units() -> dict[str, str]:
+    from .parameters import paper_parameters
+
+    return {r["name"]: r["unit"] for r in paper_parameters().describe()}
+
+
+def input_label(name: str) -> str:
+    """An axis label for a swept input: its name in words and its unit from the parameters'
+    metadata, e.g. ``clutch.max_clamp_load`` -> "clutch: max clamp load [N]"."""
+    m = INDEXED_NAME.match(name)
+    path, index = (m["path"], f" [{m['i']}]") if m else (name, "")
+    unit = _units().get(path, "")
+    group, _, field = path.rpartition(".")
+    words = field.replace("_", " ") + index
+    text = f"{group.replace('.', ' ').replace('_', ' ')}: {words}" if group else words
+    return f"{text} [{unit}]" if unit and unit != "-" else text
 
 
 def plot_histogram(result: Any, metric: str, *, threshold: float | None = None, bins: int = 60,
@@ -305,7 +397,9 @@ def plot_scatter(result: Any, metric: str, inputs: list[str] | None = None, *,
                  threshold: float | None = None, max_points: int = 20000,
                  fig: Figure | None = None) -> Figure:
     """``metric`` against each input (one panel each; at most ``max_points`` points, a fixed
-    random subset when there are more), with the threshold marked."""
+    random subset when there are more), with the threshold marked. A numeric input is a
+    scatter with the input's name and unit on the x axis; a categorical one a box and strip
+    per level (its levels have no order, so no shared numeric axis)."""
     df = _frame(result)
     names = list(inputs) if inputs is not None else _input_names(result, df)
     ok = (df["status"] == "ok").to_numpy() & np.isfinite(df[metric].to_numpy(dtype=float))
@@ -319,17 +413,24 @@ def plot_scatter(result: Any, metric: str, inputs: list[str] | None = None, *,
     for k, nm in enumerate(names):
         ax = fig.add_subplot(nrow, ncol, k + 1)
         col = d[nm]
-        if col.dtype.kind in "fiub":
-            ax.scatter(col.to_numpy(dtype=float), y, s=4, alpha=0.4, lw=0)
+        if not is_categorical(result, nm, col):
+            ax.scatter(col.to_numpy(dtype=float), y, s=4, alpha=0.4, lw=0, gid=f"scatter.{nm}")
+            ax.set_xlabel(input_label(nm))
         else:
             cats = _category_order(result, nm, col)
-            codes = _numeric_input(result, nm, col)
-            jitter = np.random.default_rng(1).uniform(-0.2, 0.2, len(codes))
-            ax.scatter(codes + jitter, y, s=4, alpha=0.4, lw=0)
-            ax.set_xticks(range(len(cats)), [str(c) for c in cats])
+            values = col.to_numpy()
+            groups = [y[values == c] for c in cats]
+            pos = np.arange(len(cats))
+            ax.boxplot([g if g.size else [np.nan] for g in groups], positions=pos, widths=0.5,
+                       showfliers=False, medianprops={"color": "tab:red"})
+            rng = np.random.default_rng(1)
+            for j, g in enumerate(groups):
+                ax.scatter(j + rng.uniform(-0.15, 0.15, g.size), g, s=5, alpha=0.5, lw=0,
+                           color="tab:blue", gid=f"strip.{nm}.{cats[j]}")
+            ax.set_xticks(pos, [f"{c}\n(n={g.size})" for c, g in zip(cats, groups, strict=True)])
+            ax.set_xlabel(f"{input_label(nm)} (per level)")
         if threshold is not None:
             ax.axhline(threshold, color="tab:red", lw=1.0, ls="--")
-        ax.set_xlabel(nm)
         if k % ncol == 0:
             ax.set_ylabel(_label(metric))
     return fig
@@ -343,10 +444,30 @@ def plot_sensitivity(ranking: pd.DataFrame, *, title: str = "", fig: Figure | No
     ax.barh(pos + 0.2, np.nan_to_num(ranking["prcc"].to_numpy(dtype=float)), 0.4, label="PRCC")
     ax.barh(pos - 0.2, np.nan_to_num(ranking["spearman"].to_numpy(dtype=float)), 0.4,
             label="Spearman", alpha=0.7)
-    ax.set_yticks(pos, list(ranking.index))
+    ax.set_yticks(pos, [input_label(nm) for nm in ranking.index])
     ax.axvline(0, color="k", lw=0.8)
     ax.set_xlim(-1, 1)
     ax.set_xlabel("rank correlation")
+    ax.legend(loc="lower right")
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def plot_sobol(indices: pd.DataFrame, *, title: str = "", fig: Figure | None = None) -> Figure:
+    """Bars of the first-order (S1) and total (ST) Sobol indices per input with their
+    confidence intervals as error bars (a :func:`sobol_indices` table)."""
+    fig = fig or Figure(figsize=(7.0, 0.9 + 0.5 * max(2, len(indices))), layout="constrained")
+    ax = fig.add_subplot()
+    pos = np.arange(len(indices))[::-1]
+    for off, key, colour in ((0.2, "ST", "tab:blue"), (-0.2, "S1", "tab:orange")):
+        ax.barh(pos + off, indices[key].to_numpy(dtype=float), 0.4,
+                xerr=indices[f"{key}_conf"].to_numpy(dtype=float), color=colour, capsize=3,
+                error_kw={"lw": 1.0}, gid=f"sobol.{key}",
+                label={"ST": "total order $S_T$", "S1": "first order $S_1$"}[key])
+    ax.set_yticks(pos, [input_label(nm) for nm in indices.index])
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_xlabel("Sobol index [-] (error bars: confidence interval)")
     ax.legend(loc="lower right")
     if title:
         ax.set_title(title)
@@ -458,8 +579,13 @@ def write_report(result: Any, out: str | Path | None = None, *, metric: str | No
                               method=method, failed="count")
         lines += [f"**{pr}**", ""]
         if pr.n_failed:
-            lines += [f"Counting the failed samples as judder: {pr_cons.estimate:.4g} "
-                      f"[{pr_cons.low:.4g}, {pr_cons.high:.4g}].", ""]
+            ci = "" if pr_cons.method == "exact" else f" [{pr_cons.low:.4g}, {pr_cons.high:.4g}]"
+            lines += [f"Counting the failed samples as judder: {pr_cons.estimate:.4g}{ci}.", ""]
+        if pr.method == "exact":
+            lines += [f"The {spec.design} design is deterministic (every combination of the "
+                      "levels once, not a random sample): the share is exact for this grid, "
+                      "and a confidence interval would describe a sampling error it does not "
+                      "have.", ""]
         summary["probability"] = asdict(pr)
     else:
         lines += ["No threshold given: set `threshold` in the spec's `[report]` table or pass "
@@ -486,14 +612,25 @@ def write_report(result: Any, out: str | Path | None = None, *, metric: str | No
 
     lines += ["", f"## Sensitivity of {metric}", ""]
     ranking = rank_correlations(res, metric)
+    categorical = [nm for nm in spec.names if is_categorical(res, nm)]
     lines += ["Spearman rank correlation and partial rank correlation (PRCC: the rank "
               "correlation left once the other inputs' ranks are regressed out), largest |PRCC| "
-              "first" + (" (categorical inputs coded in their spec order)" if any(
-                  not d.numeric for d in spec.parameters.values()) else "") + ":", ""]
+              "first" + (f" (not for the categorical {', '.join(categorical)}: the rank of an "
+                         "unordered level is the order it is listed in; per level below)"
+                         if categorical else "") + ":", ""]
     lines += _md_table(["input", "Spearman", "p", "PRCC", "p"],
                        [[nm, r.spearman, r.spearman_p, r.prcc, r.prcc_p]
                         for nm, r in ranking.iterrows()])
     summary["rank_correlations"] = ranking.reset_index().to_dict(orient="records")
+    summary["levels"] = {}
+    for nm in categorical:
+        lv = level_statistics(res, metric, nm, threshold=threshold, above=above)
+        p_col = [c for c in lv.columns if c.startswith("p_")]
+        lines += ["", f"### {metric} per level of {nm}", ""]
+        lines += _md_table(["level", "n", "mean", "std", "median", "min", "max", *p_col],
+                           [[lev, *r.tolist()] for lev, r in lv.iterrows()])
+        summary["levels"][nm] = lv.reset_index().to_dict(orient="records")
+    si = None
     if spec.design == "saltelli":
         lines += ["", f"### Sobol indices of {metric} (SALib)", ""]
         try:
@@ -501,17 +638,24 @@ def write_report(result: Any, out: str | Path | None = None, *, metric: str | No
             lines += _md_table(["input", "S1", "S1 conf", "ST", "ST conf"],
                                [[nm, r.S1, r.S1_conf, r.ST, r.ST_conf] for nm, r in si.iterrows()])
             summary["sobol"] = si.reset_index().to_dict(orient="records")
+            if categorical:
+                lines += ["", f"No Sobol index for the categorical {', '.join(categorical)}."]
         except ValueError as e:
+            si = None
             lines += [f"Not computed: {e}."]
 
     figs = {"histogram.png": plot_histogram(res, metric, threshold=threshold),
             "scatter.png": plot_scatter(res, metric, threshold=threshold),
             "sensitivity.png": plot_sensitivity(ranking, title=f"sensitivity of {metric}")}
+    if si is not None and len(si):
+        figs["sobol.png"] = plot_sobol(si, title=f"Sobol indices of {metric}")
     for fname, fig in figs.items():
         _save(fig, out / "figures" / fname)
     lines += ["", "## Figures", "", f"![histogram of {metric}](figures/histogram.png)", "",
               f"![{metric} against each input](figures/scatter.png)", "",
               "![sensitivity ranking](figures/sensitivity.png)", ""]
+    if "sobol.png" in figs:
+        lines += [f"![Sobol indices of {metric}](figures/sobol.png)", ""]
     path = out / "report.md"
     path.write_text("\n".join(lines))
     (out / "summary.json").write_text(json.dumps(_json_ready(summary), indent=1) + "\n")
