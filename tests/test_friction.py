@@ -67,3 +67,32 @@ def test_bad_linings():
         FrictionMaterial(coefficients=(float("nan"), 0.3))
     with pytest.raises(ParameterError, match="fit.speed"):
         FrictionMaterial.fit([1, 2], [0.3, 0.3])
+
+
+# ---- measured mu data are checked -----------------------------------------------------------
+
+def test_negative_measured_mu_is_an_error_naming_the_field():
+    from clutchjudder.errors import ParameterError
+    from clutchjudder.friction import FrictionMaterial
+    with pytest.raises(ParameterError, match=r"table_mu\[2\]"):
+        FrictionMaterial.from_table([0.0, 1.0, 2.0], [0.3, 0.2, -0.1])
+    with pytest.raises(ParameterError, match=r"fit\.mu\[1\]"):
+        FrictionMaterial.fit([0.0, 1.0, 2.0, 3.0, 4.0], [0.3, -0.2, 0.3, 0.3, 0.3])
+
+
+def test_a_table_used_beyond_its_measured_speeds_warns_once_per_lining():
+    import warnings
+
+    from clutchjudder.friction import FrictionMaterial, MuRangeWarning
+    lin = FrictionMaterial.from_table([0.0, 5.0, 10.0], [0.4, 0.35, 0.33], name="measured-x")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lin.mu([0.0, 7.0, 10.0])  # inside: silent
+    with pytest.warns(MuRangeWarning, match="measured-x.*beyond the measured 0..10 m/s"):
+        lin.mu(12.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lin.dmu_dv(15.0)  # the same lining again: silent
+    other = FrictionMaterial.from_table([0.0, 5.0], [0.4, 0.35], name="measured-y")
+    with pytest.warns(MuRangeWarning, match="measured-y"):
+        other.mu(6.0)

@@ -189,3 +189,20 @@ def test_damper_breakpoints_lie_on_the_damper_curve():
             angles, torques, stiff = d.breakpoints()
             assert len(angles) == (2 if symmetric else 3) and len(stiff) == len(angles) + 1
             np.testing.assert_allclose(torques, d.torque(angles), rtol=1e-15, atol=1e-12)
+
+
+def test_replace_says_so_in_the_name():
+    p = cj.paper_parameters("B")
+    q = p.replace(**{"clutch.max_clamp_load": 5400.0})
+    assert q.name == f"{p.name} (modified: clutch.max_clamp_load)"
+    assert p.name == cj.paper_parameters("B").name == "paper lining B (paper-7hz)"
+    assert q.replace(lining="A").name == f"{p.name} (modified: clutch.max_clamp_load, lining)"
+    assert p.replace(**{"solver.t_end": 3.0}).name == p.name  # how it is solved, not the clutch
+    assert q.replace(name="mine").name == "mine"
+    many = p.replace(**{k: v for k, v in [("clutch.max_clamp_load", 5400.0), ("vehicle.mass", 2000.0),
+                                         ("engine.torque_cap", 150.0), ("inertias.hub", 0.01)]})
+    assert many.name == f"{p.name} (modified: 4 parameters)"
+    r0 = cj.simulate(p, output_rate_hz=200)
+    r1 = cj.simulate(p.replace(**{"clutch.max_clamp_load": p.clutch.max_clamp_load}), output_rate_hz=200)
+    assert r1.params.name.endswith("(modified: clutch.max_clamp_load)")
+    assert r0.metrics["judder_torque_pp_Nm"] == r1.metrics["judder_torque_pp_Nm"]

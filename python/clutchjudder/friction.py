@@ -36,6 +36,12 @@ class FrictionMaterial:
     Give either ``coefficients`` (polynomial in v [m/s], highest power first; Eq. 8 /
     Table 4) or ``table_speed`` [m/s] with ``table_mu`` (measured points, strictly
     increasing speed, PCHIP between them).
+
+    Measured data are checked: a negative ``table_mu`` value is a ParameterError naming it
+    (``lining.table_mu[i]``), and so is negative mu given to :meth:`fit`. Beyond the measured
+    speeds a table is extrapolated linearly with its end slopes; evaluating it there (by
+    :meth:`mu`, :meth:`dmu_dv`, or a parameter set whose slip range, 0 to R times the initial
+    slip, leaves the table) warns once per lining with a :class:`MuRangeWarning`.
     """
 
     name: str = "custom"
@@ -92,6 +98,10 @@ class FrictionMaterial:
                 )
         if v[0] < 0:
             raise ParameterError(f"{prefix}.table_speed[0]", v[0], "must be >= 0 m/s")
+        for i, x in enumerate(mu):
+            if x < 0:
+                raise ParameterError(f"{prefix}.table_mu[{i}]", x,
+                                     "a coefficient of friction must be >= 0")
         object.__setattr__(self, "_curve", PchipInterpolator(np.array(v), np.array(mu)))
 
     # ---- constructors -------------------------------------------------------------
@@ -127,6 +137,10 @@ class FrictionMaterial:
             )
         if not (np.isfinite(v).all() and np.isfinite(m).all()):
             raise ParameterError("fit.speed", "non-finite", "data must be finite")
+        if (m < 0).any():
+            i = int(np.flatnonzero(m < 0)[0])
+            raise ParameterError(f"fit.mu[{i}]", float(m[i]),
+                                 "a coefficient of friction must be >= 0")
         coeffs = np.polyfit(v, m, degree)
         rms = float(np.sqrt(np.mean((np.polyval(coeffs, v) - m) ** 2)))
         return cls(
@@ -156,6 +170,8 @@ class FrictionMaterial:
         return self._table_eval(v, 1)
 
     def _table_eval(self, v: np.ndarray, nu: int) -> np.ndarray:
+        if v.size and (np.min(v) < self.table_speed[0] or np.max(v) > self.table_speed[-1]):
+            warn_beyond_table(self, float(np.min(v)), float(np.max(v)))
         x = np.array(self.table_speed)
         y = np.array(self.table_mu)
         curve = self._curve
@@ -200,6 +216,28 @@ class FrictionMaterial:
             table_speed=d.get("table_speed", ()),
             table_mu=d.get("table_mu", ()),
         )
+
+
+class MuRangeWarning(UserWarning):
+    """mu(v) of a measured table used beyond its measured speeds (linear extrapolation)."""
+
+
+_WARNED: set[tuple[str, tuple[float, ...], tuple[float, ...]]] = set()
+
+
+def warn_beyond_table(lining: FrictionMaterial, v_lo: float, v_hi: float) -> None:
+    """Warn (once per lining) that ``lining``'s table is used on v_lo..v_hi [m/s], beyond
+    its measured speeds."""
+    key = (lining.name, lining.table_speed, lining.table_mu)
+    if key in _WARNED:
+        return
+    _WARNED.add(key)
+    import warnings
+
+    warnings.warn(f"lining {lining.name!r}: mu(v) used at {v_lo:.4g}..{v_hi:.4g} m/s, beyond the "
+                  f"measured {lining.table_speed[0]:.4g}..{lining.table_speed[-1]:.4g} m/s; it "
+                  "is extrapolated linearly with the end slopes (warned once per lining)",
+                  MuRangeWarning, stacklevel=3)
 
 
 def _numbers(name: str, values: object) -> tuple[float, ...]:

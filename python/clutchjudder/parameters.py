@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -520,6 +521,11 @@ class ClutchParameters:
         All changes are applied first and every object is then built and checked once, so
         the result (or the error) does not depend on the order of the keywords; a group
         given whole is the base its dotted changes apply to.
+
+        The copy says so in its name: "paper lining B (modified: clutch.max_clamp_load)"
+        (with more than three changes, "(modified: 5 parameters)"); successive changes are
+        listed together. Unless ``name=`` is given; changes to ``solver`` alone (how the
+        model is solved, not the clutch) keep the name. The preset itself is unchanged.
         """
         tree: dict[Any, Any] = {}  # name -> subtree; the key None holds a whole value
         for key in sorted(changes):  # sorted: one error whatever the keyword order
@@ -533,7 +539,11 @@ class ClutchParameters:
             if parts == ["lining"] and isinstance(value, str):
                 value = FrictionMaterial.paper(value)
             node[None] = (key, value)
-        return _apply_changes(self, tree, [])
+        out = _apply_changes(self, tree, [])
+        changed = [k for k in changes if k.split(".")[0] not in ("name", "solver")]
+        if "name" not in changes and changed:
+            out = dataclasses.replace(out, name=_modified_name(self.name, changed))
+        return out
 
     def get(self, dotted: str) -> Any:
         """The value of a dotted parameter name, for example ``"clutch.max_clamp_load"``."""
@@ -638,6 +648,24 @@ def _first_leaf(node: dict) -> tuple[str, Any]:
     while None not in node:
         node = node[min(node, key=str)]
     return node[None]
+
+
+_MODIFIED = re.compile(r"^(?P<base>.*) \(modified(?:: (?P<keys>[^()]*))?\)$")
+
+
+def _modified_name(name: str, changed: list[str]) -> str:
+    """``name`` marked as modified by the dotted names ``changed`` (merged with a mark it has)."""
+    m = _MODIFIED.match(name)
+    keys = set(changed)
+    if m:
+        name = m["base"]
+        old = m["keys"]
+        if old is None or old.endswith(" parameters"):
+            return f"{name} (modified)" if old is None else f"{name} (modified: {old})"
+        keys |= set(old.split(", "))
+    keys_sorted = sorted(keys)
+    listed = ", ".join(keys_sorted) if len(keys_sorted) <= 3 else f"{len(keys_sorted)} parameters"
+    return f"{name} (modified: {listed})"
 
 
 def _apply_changes(obj: Any, node: dict, path: list[str]) -> Any:
