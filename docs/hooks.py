@@ -103,9 +103,13 @@ def _metric_bullets(doc: str) -> list[str]:
 
 
 def _metric_unit(name: str, metrics: Any) -> str:
+    # the code's own units if the metrics module publishes them, else the name's suffix
     units = getattr(metrics, "METRIC_UNITS", None)
     if isinstance(units, dict) and name in units:
         return units[name] or "-"
+    labels = getattr(metrics, "METRIC_LABELS", None)
+    if isinstance(labels, dict) and isinstance(labels.get(name), tuple) and len(labels[name]) > 1:
+        return labels[name][1] or "-"
     suffixes = {"_s": "s", "_pct": "%", "_hz": "Hz", "_Nm": "N m", "_rpm": "rpm",
                 "_mps2": "m/s^2", "_J": "J"}
     return next((u for s, u in suffixes.items() if name.endswith(s)), "-")
