@@ -5,7 +5,11 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
-find_package(Python 3.12 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
+if(Python_VERSION VERSION_LESS 3.12)
+  message(FATAL_ERROR "clutchjudder needs Python >= 3.12 (this is Python ${Python_VERSION} at "
+                      "${Python_EXECUTABLE}); install it with a Python 3.12 or newer")
+endif()
 find_package(Threads REQUIRED)
 find_package(pybind11 CONFIG REQUIRED)
 
