@@ -69,3 +69,26 @@ def test_tutorial_runs(notebook, tmp_path):
     assert not errors, json.dumps(errors, default=str)[:2000]
     # compute budget: about 20 s a notebook, kernel start included, with room for a busy machine
     assert elapsed < 90, f"{notebook.name} took {elapsed:.0f} s"
+
+
+def test_benchmark_page_renders_the_json_it_finds(tmp_path, monkeypatch):
+    """The benchmarks page shows what benchmarks/results/*.json hold, or says how to make it."""
+    pytest.importorskip("mkdocs")
+    spec = importlib.util.spec_from_file_location("docs_hooks", ROOT / "docs" / "hooks.py")
+    hooks = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hooks)
+    monkeypatch.setattr(hooks, "RESULTS", tmp_path / "missing")
+    assert "No benchmark results" in hooks.benchmark_results()
+    monkeypatch.setattr(hooks, "RESULTS", tmp_path)
+    native = {"simulate_best_s": 7.5e-4, "core_best_s": 5.25e-4, "steps": 777}
+    (tmp_path / "simulate.json").write_text(json.dumps({
+        "machine": {"cpus": 2}, "cases": [{"lining": "B", "native": native,
+                                           "scipy_lsoda": {"time_s": 0.5}, "ratio_lsoda": 666.0}]}))
+    (tmp_path / "sweep.json").write_text(json.dumps({
+        "machine": {"cpus": 2}, "throughput": {"runs": {"threads-1": {"samples_per_s": 1234.0}}},
+        "memory": [{"n": 1000, "peak_rss_MiB": 321.0}]}))
+    (tmp_path / "other.json").write_text(json.dumps({"a": {"b": 4.5}}))
+    text = hooks.benchmark_results()
+    for needle in ("simulate.json", "0.525", "777", "666", "1234", "321", "`a.b`", "4.5",
+                   "(benchmarks/results/sweep.json)"):
+        assert needle in text, needle
