@@ -12,7 +12,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from ._fields import as_float, is_number
 from .errors import ParameterError
@@ -102,6 +101,8 @@ class FrictionMaterial:
             if x < 0:
                 raise ParameterError(f"{prefix}.table_mu[{i}]", x,
                                      "a coefficient of friction must be >= 0")
+        from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate is slow to import
+
         object.__setattr__(self, "_curve", PchipInterpolator(np.array(v), np.array(mu)))
 
     # ---- constructors -------------------------------------------------------------

@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
 
 from .errors import ParameterError
 from .topology import BODIES
@@ -177,6 +176,8 @@ def chain_modes(
 
     # K x = w^2 M x, K symmetric positive semi-definite, M diagonal positive: eigh returns
     # ascending w^2 and M-orthonormal vectors (phi^T M phi = I).
+    import scipy.linalg  # here: scipy.linalg is slow to import
+
     w2, phi = scipy.linalg.eigh(K, M)
     # A connected free-free chain has exactly one rigid-body mode (all springs positive);
     # its w^2 is zero up to round-off (possibly slightly negative), so report 0 exactly.

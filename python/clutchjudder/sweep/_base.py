@@ -75,3 +75,10 @@ def _metric_names() -> tuple[str, ...]:
     from ..batch import METRIC_NAMES
 
     return tuple(METRIC_NAMES)
+
+
+def _special():
+    """scipy.special, imported when a sample is drawn (it is slow to import)."""
+    from scipy import special
+
+    return special

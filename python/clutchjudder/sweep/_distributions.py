@@ -9,9 +9,8 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy import special
 
-from ._base import MAX_LEVELS, SweepSpecError
+from ._base import MAX_LEVELS, SweepSpecError, _special
 
 
 # ---- distributions -------------------------------------------------------------------------
@@ -77,7 +76,7 @@ class Normal(Distribution):
         object.__setattr__(self, "std", _number("normal.std", self.std, "positive"))
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
-        return self.mean + self.std * special.ndtri(u)
+        return self.mean + self.std * _special().ndtri(u)
 
     def check_values(self) -> list[Any]:
         return [self.mean]
@@ -104,7 +103,8 @@ class TruncNormal(Distribution):
         if not low < high:
             raise SweepSpecError("truncnormal.low", low, f"must be < high = {high}")
         a, b = (low - self.mean) / self.std, (high - self.mean) / self.std
-        if special.ndtr(b) - special.ndtr(a) < 1e-12 and special.ndtr(-a) - special.ndtr(-b) < 1e-12:
+        ndtr = _special().ndtr
+        if ndtr(b) - ndtr(a) < 1e-12 and ndtr(-a) - ndtr(-b) < 1e-12:
             raise SweepSpecError("truncnormal.low", low, f"[low, high] = [{low}, {high}] holds no "
                                  f"probability of normal(mean={self.mean}, std={self.std})")
 
@@ -156,7 +156,7 @@ class LogNormal(Distribution):
         object.__setattr__(self, "sigma", _number("lognormal.sigma", self.sigma, "positive"))
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
-        return self.median * np.exp(self.sigma * special.ndtri(u))
+        return self.median * np.exp(self.sigma * _special().ndtri(u))
 
     def check_values(self) -> list[Any]:
         return [self.median]

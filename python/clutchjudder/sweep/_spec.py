@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import special
 
 from ..errors import ParameterError
 from ..parameters import ClutchParameters, paper_parameters
@@ -30,6 +29,7 @@ from ._base import (
     MAX_SPEC_BYTES,
     SweepSpecError,
     _metric_names,
+    _special,
 )
 from ._distributions import Choice, CorrelatedGroup, Distribution, _number, distribution_from_dict
 from ._names import _resolve, apply_values
@@ -441,7 +441,7 @@ class SweepSpec:
         index = {nm: j for j, nm in enumerate(self.parameters)}
         for g in self.correlated:
             cols = [index[nm] for nm in g.names]
-            z = special.ndtri(u[:, cols])
+            z = _special().ndtri(u[:, cols])
             chol = g.cholesky
             # z @ chol.T, spelled out element by element: a BLAS product may round differently
             # with the number of rows, and a sample must not depend on the chunk it is in
@@ -449,7 +449,7 @@ class SweepSpec:
             for i in range(len(cols)):
                 for j in range(i + 1):
                     zc[:, i] += chol[i, j] * z[:, j]
-            u[:, cols] = np.clip(special.ndtr(zc), _U_MIN, 1.0 - _U_MIN)
+            u[:, cols] = np.clip(_special().ndtr(zc), _U_MIN, 1.0 - _U_MIN)
         return u
 
     def _whole_design(self) -> np.ndarray:
