@@ -59,7 +59,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import _core
-from ._common import METRIC_NAMES, metrics_dict
+from ._common import METRIC_NAMES, metrics_dict  # noqa: F401  (public here: metrics.METRIC_NAMES, metrics_dict)
 
 if TYPE_CHECKING:
     from . import Result  # type-only, via the package: Result.plot imports plotting, which imports us
