@@ -55,6 +55,12 @@ namespace {
 struct UserData {
   const ModelData* model = nullptr;
   Mode mode;
+  // root_shifts() of the mode at its restart: the switching functions the integrators see are
+  // g + shift, which a switch must take across zero.
+  std::array<double, kFixedRoots + kMaxDamperBreaks> shift{};
+  void shifted(double* g) const {
+    for (int r = 0; r < root_count(*model); ++r) g[r] += shift[r];
+  }
 };
 
 int rhs_cb(sunrealtype t, N_Vector y, N_Vector ydot, void* data) {
@@ -90,6 +96,7 @@ int quad_cb(sunrealtype t, N_Vector y, N_Vector qdot, void* data) {
 int roots_cb(sunrealtype t, N_Vector y, sunrealtype* g, void* data) {
   const auto* u = static_cast<const UserData*>(data);
   roots(*u->model, u->mode, t, N_VGetArrayPointer(y), g);
+  u->shifted(g);
   return 0;
 }
 
@@ -323,6 +330,7 @@ struct ErkSystem {
   }
   void roots(double t, const ErkState& y, double* g) const {
     clutchjudder::roots(*u->model, u->mode, t, y.data(), g);
+    u->shifted(g);
   }
   void root_sides(int* side) const { clutchjudder::root_sides(*u->model, u->mode, side); }
   // The stiff part for the IMEX method: in the Karnopp band, the viscous coupling
@@ -434,14 +442,21 @@ struct ExponentialSystem {
     rhs(*u->model, u->mode, t, zero.data(), b.data());  // b = f(t, 0)
     jacobian(*u->model, u->mode, t, zero.data(), A);
     if (!forced) return;
-    // Take the friction torque out: it enters as -M_f / J0 and +M_f / J1, here d M_f.
+    const FrictionState f = friction_torque(*u->model, u->mode, 0.0, load(t));
+    // In the Karnopp band under a changing load (before the release ends: M_f = s(t) w, Eq. 7)
+    // the coupling s(t0) at the phase's start stays in the exact linear part: it is the stiff
+    // part (s (1/J0 + 1/J1) up to 1e6 1/s), and only what the load has added to it since,
+    // (s(t) - s(t0)) w, is collocated.
+    band_reference_ = u->mode.friction == Band ? f.dtorque : 0.0;
+    if (u->mode.friction == Band) return;
+    // Slipping: take the friction torque out; it enters as -M_f / J0 and +M_f / J1, here d M_f.
     State d;
     forcing_direction(d);
-    const FrictionState f = friction_torque(*u->model, u->mode, 0.0, load(t));
     b -= d * f.torque;
     A.col(0) -= d * f.dtorque;
     A.col(1) += d * f.dtorque;
   }
+  mutable double band_reference_ = 0.0;  // s(t0) [N m s/rad] of a band phase, else 0
   void forcing_direction(State& d) const {
     d.setZero();
     d[0] = -u->model->inv_inertia[0];
@@ -454,10 +469,13 @@ struct ExponentialSystem {
   }
   void forcing(double fn, double w, double& m, double& dm_dw) const {
     const FrictionState f = friction_torque(*u->model, u->mode, w, fn);
-    m = f.torque;
-    dm_dw = f.dtorque;
+    m = f.torque - band_reference_ * w;
+    dm_dw = f.dtorque - band_reference_;
   }
-  void roots(double t, const double* y, double* g) const { roots_at_load(*u->model, u->mode, load(t), y, g); }
+  void roots(double t, const double* y, double* g) const {
+    roots_at_load(*u->model, u->mode, load(t), y, g);
+    u->shifted(g);
+  }
   void root_sides(int* side) const { clutchjudder::root_sides(*u->model, u->mode, side); }
   void power(double t, const double* y, double* p) const {
     const ModelData& m = *u->model;
@@ -573,8 +591,8 @@ struct Engagement::Impl {
   Stepper* stepper_for(const ModelData& model, const Mode& mode, double t, int method, bool stiff_band) {
     if (method == MethodBdf) return bdf.get();
     if (method == MethodAuto && linear_time_invariant(model, mode, t)) return exact.get();
-    if (method == MethodAuto && (mode.friction == SlipPositive || mode.friction == SlipNegative))
-      return forced.get();
+    // The rest is forced: slip under the load, and the band while the load still changes.
+    if (method == MethodAuto && mode.friction != Stuck) return forced.get();
     erk->use_imex(mode.friction == Band &&
                   (method == MethodImex || (method == MethodAuto && stiff_band)));
     return erk.get();
@@ -658,6 +676,7 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
     if (flag != 0) { active = s; return fail(flag, t); }
   }
   active = I.stepper_for(model, I.ud.mode, t, opt.method, stiff_band);
+  root_shifts(model, I.ud.mode, y.data(), I.ud.shift.data());
   int flag = active->restart(t, y.data(), q);
   if (flag != 0) return fail(flag, t);
 
@@ -669,10 +688,11 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   if (model.contact_time == t) st.events.push_back({t, EventContact, 0});
 
   SolverStats& stats = st.stats;
+  long roots_found = 0;
   while (true) {
     // The mode must agree with the state wherever the solution is reported: a switch the
     // integrator did not see would otherwise go on with the wrong law, and be reported ok.
-    const int disagrees = mode_disagreement(model, I.ud.mode, t, y.data());
+    const int disagrees = mode_disagreement(model, I.ud.mode, I.ud.shift.data(), t, y.data());
     if (disagrees >= 0) {
       active->collect(stats);
       return fail(kModeMismatch, t, mode_mismatch_message(model, I.ud.mode, t, y.data(), disagrees));
@@ -740,7 +760,10 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
         }
         switched = true;
       }
-      if (static_cast<long>(st.events.size()) > opt.max_events) {
+      // Every root counts, those that change no mode too (a graze at a surface): each restarts
+      // the integrator, and a run that kept finding one without stepping on would never end.
+      ++roots_found;
+      if (static_cast<long>(st.events.size()) > opt.max_events || roots_found > 2 * opt.max_events) {
         active->collect(stats);
         return fail(kTooManyEvents, t);
       }
@@ -749,6 +772,7 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
       active->collect(stats);
       ++stats.restarts;
       active = I.stepper_for(model, I.ud.mode, t, opt.method, stiff_band);
+      root_shifts(model, I.ud.mode, y.data(), I.ud.shift.data());
       flag = active->restart(t, y.data(), q);
       if (flag != 0) return fail(flag, t);
     }

@@ -398,15 +398,38 @@ inline void root_sides(const ModelData& m, const Mode& mode, int* side) {
   for (int k = 0; k < m.damper.n_breaks; ++k) side[kFixedRoots + k] = mode.damper > k ? 1 : -1;
 }
 
-// The first switching function whose sign contradicts the mode at (t, y), or -1 when the mode
-// and the state agree (a function exactly zero agrees with either side).
-inline int mode_disagreement(const ModelData& m, const Mode& mode, double t, const double* y) {
+// How far past its surface a switching function must go before it switches the mode: the
+// integrators carry each function shifted by side * tolerance (root_shifts), so a state within
+// rounding of a surface (a slip of 1e-12 rad/s after a break-away, a holding torque grazing
+// the capacity) does not switch and switch back at the same instant without end, and a switch
+// is found where the function is past its surface by the tolerance, unambiguously.
+// Tolerances: 1e-11 of the speeds for the slip functions [rad/s]; 1e-10 of the torques for the
+// torque functions [N m]; none for mu (a zero is a failure); 1e-12 rad for the damper breaks.
+// Paper engagement: event times move by < 1e-11 s.
+inline void root_shifts(const ModelData& m, const Mode& mode, const double* y, double* shift) {
+  std::array<int, kFixedRoots + kMaxDamperBreaks> side{};
+  root_sides(m, mode, side.data());
+  const double speed = 1e-11 * (std::fabs(y[0]) + std::fabs(y[1]));
+  const double torque = 1e-10 * m.torque_cap;
+  shift[0] = side[0] * speed;
+  shift[1] = side[1] * (m.exact_stick_slip ? torque : speed);
+  shift[2] = side[2] * torque;
+  shift[kRootFriction] = 0.0;
+  for (int k = 0; k < m.damper.n_breaks; ++k) shift[kFixedRoots + k] = side[kFixedRoots + k] * 1e-12;
+}
+
+// The first switching function (shifted by root_shifts) whose sign contradicts the mode at
+// (t, y), or -1 when the mode and the state agree (zero agrees with either side).
+inline int mode_disagreement(const ModelData& m, const Mode& mode, const double* shift, double t,
+                             const double* y) {
   std::array<double, kFixedRoots + kMaxDamperBreaks> g{};
   std::array<int, kFixedRoots + kMaxDamperBreaks> side{};
   roots(m, mode, t, y, g.data());
   root_sides(m, mode, side.data());
-  for (int r = 0; r < root_count(m); ++r)
-    if (side[r] != 0 && g[r] != 0.0 && (g[r] > 0.0) != (side[r] > 0)) return r;
+  for (int r = 0; r < root_count(m); ++r) {
+    const double gs = g[r] + shift[r];
+    if (side[r] != 0 && gs != 0.0 && (gs > 0.0) != (side[r] > 0)) return r;
+  }
   return -1;
 }
 
