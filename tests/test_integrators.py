@@ -258,7 +258,8 @@ def test_switch_checks_catch_a_short_reslip():
     # 1184) re-slips for 0.83 ms just before the release ends. The exponential integrator looks
     # for switches every quarter step, a radian of the 449 Hz mode (0.35 ms); with 250 Hz rows
     # and checks every 1 ms instead (2.8 rad) this re-slip was missed, and so were those of all
-    # 47 samples of 10^4 whose re-slip count then changed (12 checked against Verner, rtol 1e-10)
+    # 47 samples of 10^4 whose re-slip events then changed (12 checked against Verner, rtol 1e-10).
+    # (Under 1 ms it is not counted in the reslips metric, metrics.py; the events are checked.)
     base = cj.paper_parameters("B")
     coeffs = (-9.655702208577585e-05, 0.0035378664299680405, -0.021476014059556955,
               0.41205497818952536)

@@ -19,7 +19,7 @@ from ._fields import is_number
 from .errors import ParameterError
 from .metrics import METRIC_NAMES
 from .parameters import OUTPUT_COLUMNS, SOLVER_METHODS, ClutchParameters
-from .simulate import output_times
+from .simulate import failure_message, output_times
 
 # What one call may hold: each thread's output grid (t_end x output_rate_hz rows of 33
 # doubles, <= 2e6 rows by SolverOptions) and the traces twice (native, then the result).
@@ -125,7 +125,7 @@ def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = Non
         steps[idx] = raw["steps"]
         for j, i in enumerate(idx):
             flag_name[i] = raw["flag_name"][j]
-            message[i] = raw["message"][j]
+            message[i] = failure_message(params_list[i], flag_name[i], raw["message"][j])
         if raw["traces"] is not None:
             if traces is None:
                 traces = np.full((n, *raw["traces"].shape[1:]), np.nan)

@@ -21,6 +21,13 @@ def output_times(t_end: float, rate_hz: float) -> np.ndarray:
     return t
 
 
+def failure_message(params: ClutchParameters, flag_name: str, message: str) -> str:
+    """The core's failure text, with what only Python knows: the lining's name."""
+    if flag_name == "NEGATIVE_FRICTION":
+        return f"lining {params.lining.name!r}: {message}"
+    return message
+
+
 def simulate(
     params: ClutchParameters,
     *,
@@ -50,7 +57,8 @@ def simulate(
     rows = raw["rows"]
     result = Result(params, model, raw["output"][:rows], raw["events"], raw["stats"])
     if raw["flag"] != 0:
-        raise IntegrationError(raw["flag_name"], raw["flag"], raw["t_reached"], raw["message"],
+        raise IntegrationError(raw["flag_name"], raw["flag"], raw["t_reached"],
+                               failure_message(params, raw["flag_name"], raw["message"]),
                                result, s.method)
     if not np.isfinite(result.data).all():
         raise IntegrationError("NON_FINITE_OUTPUT", -1, float(result.t[-1]),
