@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -48,7 +49,8 @@ class FrictionMaterial:
     table_speed: tuple[float, ...] = ()
     table_mu: tuple[float, ...] = ()
     source: str = "user"
-    _curve: object = field(default=None, init=False, repr=False, compare=False)
+    # A table lining's scipy PchipInterpolator (scipy is untyped, hence Any); None for a polynomial.
+    _curve: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         prefix = "lining"
@@ -201,7 +203,7 @@ class FrictionMaterial:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> FrictionMaterial:
+    def from_dict(cls, d: Mapping[str, Any]) -> FrictionMaterial:
         if not isinstance(d, Mapping):
             raise ParameterError("lining", d, "must be a table (name, coefficients or "
                                               "table_speed/table_mu)")

@@ -14,7 +14,7 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
@@ -68,6 +68,8 @@ class _Group:
     """Shared behaviour of the parameter groups: validation, dicts and documentation."""
 
     _prefix = ""
+    # Every group is a dataclass; declared here so dataclasses.fields() accepts a _Group (type only).
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     def __post_init__(self) -> None:
         validate_fields(self, self._prefix)
@@ -87,7 +89,7 @@ class _Group:
         return out
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any], prefix: str | None = None):
+    def from_dict(cls, d: Mapping[str, Any], prefix: str | None = None) -> Self:
         prefix = prefix or cls._prefix
         _require_table(prefix, d, f"a table of {cls.__name__} fields")
         names = {f.name for f in dataclasses.fields(cls)}
@@ -174,7 +176,7 @@ class Compliances:
         return {f.name: getattr(self, f.name).to_dict() for f in dataclasses.fields(self)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Compliances:
+    def from_dict(cls, d: Mapping[str, Any]) -> Compliances:
         _require_table("compliances", d, "a table of shafts")
         names = [f.name for f in dataclasses.fields(cls)]
         for k in d:
@@ -448,7 +450,7 @@ def _renamed(e: ParameterError, old: str, new: str) -> ParameterError:
     return ParameterError(new + e.field[len(old):], e.value, e.allowed, e.unit)
 
 
-_GROUPS = {
+_GROUPS: dict[str, type[_Group] | type[Compliances]] = {
     "inertias": Inertias, "compliances": Compliances, "damper": DamperSpring,
     "clutch": Clutch, "engine": Engine, "engagement": Engagement, "initial": InitialState,
     "vehicle": Vehicle, "solver": SolverOptions,
@@ -562,7 +564,7 @@ class ClutchParameters:
         return out
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> ClutchParameters:
+    def from_dict(cls, d: Mapping[str, Any]) -> ClutchParameters:
         _require_table("parameters", d, "a table of parameter groups")
         allowed = {"name", "stiffness_reading", "lining", *_GROUPS}
         for key in d:
