@@ -66,7 +66,7 @@ if TYPE_CHECKING:
 
 RAD_S_TO_RPM = 60.0 / (2.0 * np.pi)
 #: Search band of ``judder_frequency_hz`` [Hz], (low, high): defined once, in the core.
-JUDDER_BAND_HZ: tuple[float, float] = tuple(float(f) for f in _core.JUDDER_BAND_HZ)
+JUDDER_BAND_HZ: tuple[float, float] = (float(_core.JUDDER_BAND_HZ[0]), float(_core.JUDDER_BAND_HZ[1]))
 #: Shortest slip window with a judder frequency [s] (the core's).
 MIN_SLIP_WINDOW_S: float = float(_core.MIN_SLIP_WINDOW_S)
 

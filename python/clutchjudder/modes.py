@@ -119,7 +119,8 @@ class ModalResult:
 
 
 def chain_matrices(
-    inertias: Sequence[float], stiffnesses: Sequence[float], damping: Sequence[float] | None = None
+    inertias: Sequence[float] | np.ndarray, stiffnesses: Sequence[float],
+    damping: Sequence[float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(M, K, C) of a free-free chain: n inertias [kg m^2] joined by n-1 springs [N m/rad]
     and dampers [N m s/rad] between neighbours (MODEL.md 6)."""
@@ -153,7 +154,7 @@ def chain_matrices(
 
 
 def chain_modes(
-    inertias: Sequence[float],
+    inertias: Sequence[float] | np.ndarray,
     stiffnesses: Sequence[float],
     damping: Sequence[float] | None = None,
     bodies: Sequence[str] | None = None,
