@@ -31,6 +31,8 @@ class Distribution:
 
     kind: ClassVar[str] = ""
     numeric: bool = True
+    # Every distribution is a dataclass; declared here so dataclasses.fields() accepts one (type only).
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
         """Values at the probabilities ``u`` in (0, 1)."""
@@ -48,7 +50,7 @@ class Distribution:
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"dist": self.kind}
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+        for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if isinstance(v, float) and math.isinf(v):
                 continue  # an open end: omitted (infinite by default)
@@ -238,7 +240,7 @@ _DISTS: dict[str, type[Distribution]] = {
 }
 
 
-def distribution_from_dict(d: Mapping[str, Any], where: str = "distribution") -> Distribution:
+def distribution_from_dict(d: Mapping[str, Any] | Distribution, where: str = "distribution") -> Distribution:
     """A distribution from its TOML/JSON table: ``{"dist": "normal", "mean": .., "std": ..}``.
 
     ``dist`` is one of normal, truncnormal (low, high optional), uniform, lognormal (median,

@@ -74,6 +74,7 @@ class SweepResult:
 
     def _ranges(self) -> list[tuple[int, int]]:
         """The verified chunk ranges of the folder (read again: a sweep may be running)."""
+        assert self.path is not None  # only a folder's result has chunks (callers check)
         if self._fingerprint is None:
             self._fingerprint = _rows_fingerprint(self.spec.to_dict(), self.metric_names)
         return _scan_chunks(self.path, self._fingerprint, _schema(self.spec, self.metric_names),

@@ -72,7 +72,8 @@ def simulate_chunk(base: ClutchParameters | Mapping[str, Any], values: Mapping[s
     return _run_prepared(_prepare_chunk(base, values, count), threads)
 
 
-def _prepare_chunk(base: ClutchParameters | Mapping[str, Any], values: Mapping[str, Sequence[Any]],
+def _prepare_chunk(base: ClutchParameters | Mapping[str, Any],
+                   values: Mapping[str, Sequence[Any] | np.ndarray],
                    count: int) -> dict[str, Any]:
     """The parameter sets of a chunk (Python, holds the GIL); invalid ones recorded."""
     if not isinstance(base, ClutchParameters):
@@ -224,7 +225,7 @@ def sweep(
         raise ValueError(f"backend must be 'threads' or 'dask', not {backend!r}")
     threads = _bounded_int("threads", threads, MAX_THREADS)
     chunk = _bounded_int("chunk_size", chunk_size, MAX_CHUNK_SIZE) or default_chunk_size(spec.n_samples)
-    retries = _bounded_int("retries", retries, 100, low=0)
+    n_retries = _bounded_int("retries", retries, 100, low=0)
     if client is not None and backend != "dask":
         raise ValueError("a client is used with backend='dask'")
     if resume and out is None:
@@ -239,7 +240,7 @@ def sweep(
             if root is not None else []
         n_done = sum(b - a for a, b in done)
         elapsed, table = _run(spec, _todo(done, spec.n_samples, chunk), n_done, root, schema,
-                              fingerprint, backend, threads, client, retries, progress, callback)
+                              fingerprint, backend, threads, client, n_retries, progress, callback)
     finally:
         if lock is not None:
             lock.release()
@@ -249,8 +250,8 @@ def sweep(
 
 
 def _run(spec: SweepSpec, todo: Iterator[tuple[int, int]], n_done: int, root: Path | None,
-         schema, fingerprint: str, backend: str, threads: int | None, client: Any, retries: int,
-         progress: bool | None, callback: Callable[[int, int], Any] | None):
+         schema, fingerprint: str, backend: str, threads: int | None, client: Any,
+         retries: int | None, progress: bool | None, callback: Callable[[int, int], Any] | None):
     """Run the ranges ``todo``; returns the wall time [s] and, without a folder, the table."""
     memory: dict[int, Any] = {}
     bar = _progress_bar(spec.n_samples, n_done, progress, spec.name)
@@ -290,6 +291,7 @@ def _run_threads(spec: SweepSpec, todo: Iterator[tuple[int, int]], finish: Calla
     from concurrent.futures import ThreadPoolExecutor
 
     ex = ThreadPoolExecutor(1, thread_name_prefix="clutchjudder-sweep")
+    assert spec.base is not None  # set by SweepSpec.__post_init__
     try:
         pending = None
         for start, stop in todo:
@@ -322,7 +324,7 @@ def _start_local_cluster():
 
 
 def _run_dask(spec: SweepSpec, todo: Iterator[tuple[int, int]], finish: Callable, client: Any,
-              threads: int | None, retries: int) -> None:
+              threads: int | None, retries: int | None) -> None:
     """Chunks as tasks on a Dask cluster, a bounded number in flight. A chunk whose task
     fails after its retries (or whose worker keeps dying) is split in two and resubmitted,
     down to single samples, which are then recorded as errors."""
@@ -341,6 +343,7 @@ def _run_dask(spec: SweepSpec, todo: Iterator[tuple[int, int]], finish: Callable
         own = (client, cluster)
     futures: dict[Any, tuple[int, int, dict[str, np.ndarray]]] = {}
     try:
+        assert spec.base is not None  # set by SweepSpec.__post_init__
         base_dict = spec.base.to_dict()
         token = uuid.uuid4().hex[:12]
         n_threads = sum(client.nthreads().values()) or 1

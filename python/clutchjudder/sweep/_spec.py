@@ -224,8 +224,10 @@ class SweepSpec:
     # ---- checks ----------------------------------------------------------------------------
     def _check_names(self) -> None:
         names = list(self.parameters)
+        base = self.base
+        assert base is not None  # set by __post_init__
         for name, dist in self.parameters.items():
-            value = _resolve(self.base, name)
+            value = _resolve(base, name)
             if name == "lining" and (not isinstance(dist, Choice) or dist.numeric):
                 raise SweepSpecError(f"parameters.{name}", dist.describe(),
                                      "the lining is swept as a choice of lining names "
@@ -240,9 +242,9 @@ class SweepSpec:
                 raise SweepSpecError(f"parameters.{name}", dist.describe(),
                                      f"is text ({value!r}); sweep it as a choice of strings")
         for a in names:
-            pa = _INDEXED.match(a)["path"] if _INDEXED.match(a) else a
+            pa = ma["path"] if (ma := _INDEXED.match(a)) else a
             for b in names:
-                pb = _INDEXED.match(b)["path"] if _INDEXED.match(b) else b
+                pb = mb["path"] if (mb := _INDEXED.match(b)) else b
                 if a != b and (pb.startswith(pa + ".") or (pa == pb and not _INDEXED.match(a))):
                     raise SweepSpecError(f"parameters.{b}", b, f"overlaps 'parameters.{a}'; "
                                          "sweep one or the other")
@@ -265,7 +267,7 @@ class SweepSpec:
             object.__setattr__(self, "levels", int(lv))
 
     def _check_correlated(self) -> None:
-        groups = []
+        groups: list[CorrelatedGroup] = []
         seen: dict[str, int] = {}
         if not isinstance(self.correlated, (list, tuple)):
             raise SweepSpecError("correlated", self.correlated,
@@ -370,6 +372,8 @@ class SweepSpec:
         object.__setattr__(self, "report", rep)
 
     def _check_bounds(self) -> None:
+        base = self.base
+        assert base is not None  # set by __post_init__
         for name, dist in self.parameters.items():
             values = dist.check_values()
             if self.design == "factorial" and not isinstance(dist, Choice):
@@ -379,7 +383,7 @@ class SweepSpec:
                 values = values + [lv[0], lv[-1]]
             for v in values:
                 try:
-                    apply_values(self.base, {name: v})
+                    apply_values(base, {name: v})
                 except (ParameterError, TypeError, ValueError) as e:
                     shown = f"{v:g}" if isinstance(v, float) else repr(v)
                     raise SweepSpecError(
@@ -395,10 +399,12 @@ class SweepSpec:
     @property
     def n_samples(self) -> int:
         """Number of rows the sweep produces."""
+        n = self.n
+        assert n is not None  # set by __post_init__ (_check_n)
         if self.design == "saltelli":
             d = len(self.parameters)
-            return self.n * (2 * d + 2 if self.second_order else d + 2)
-        return self.n
+            return n * (2 * d + 2 if self.second_order else d + 2)
+        return n
 
     def _level_count(self, name: str) -> int:
         return self.levels.get(name, 3) if isinstance(self.levels, Mapping) else self.levels
@@ -491,6 +497,7 @@ class SweepSpec:
     def sample_parameters(self, index: int) -> ClutchParameters:
         """The parameter set of one sample (raises ParameterError if it is invalid)."""
         cols = self.sample(index, index + 1)
+        assert self.base is not None  # set by __post_init__
         return apply_values(self.base, {nm: c[0] for nm, c in cols.items()})
 
     # ---- (de)serialisation -----------------------------------------------------------------
@@ -502,6 +509,7 @@ class SweepSpec:
             out["levels"] = dict(self.levels) if isinstance(self.levels, Mapping) else self.levels
         if self.design == "saltelli":
             out["second_order"] = self.second_order
+        assert self.base is not None  # set by __post_init__
         out["base"] = {"parameters": self.base.to_dict()}
         out["parameters"] = {nm: d.to_dict() for nm, d in self.parameters.items()}
         if self.correlated:

@@ -280,6 +280,7 @@ def _prepare_out(root: Path, spec: SweepSpec, resume: bool, metric_names: Sequen
         if stored["fingerprint"] != fingerprint:
             raise SweepError(f"{root} holds a different sweep (its {META_FILE} spec differs); it "
                              "cannot be resumed with this spec")
+        assert spec.n is not None and old.n is not None  # checked specs: n is set
         if spec.design == "random" and spec.n < old.n:
             raise SweepError(f"{root} holds {old.n} samples of this sweep; a resumed random sweep "
                              f"may grow but not shrink (n = {spec.n})")
