@@ -125,6 +125,7 @@ def paper_criterion(lining: FrictionMaterial | str, damping: float = 0.0,
             if unstable[i]:
                 start = x
             else:
+                assert start is not None  # an unstable run ends only after it began
                 ranges.append((float(start), float(x)))
                 start = None
     if start is not None:

@@ -274,8 +274,8 @@ def linearise(params: ClutchParameters, slip_speed: float, clamp_load: float, *,
             raise ParameterError(name, x, "must be finite and >= 0")
     p = params
     slope = float(p.lining.dmu_dv(slip_speed)) if dmu_dv is None else float(dmu_dv)
-    c_f, state = friction_damping(p, slip_speed, clamp_load, slope, torque_cap)
-    c_f, state = float(c_f), int(state)
+    c_f_arr, state_arr = friction_damping(p, slip_speed, clamp_load, slope, torque_cap)
+    c_f, state = float(c_f_arr), int(state_arr)
     chain = _Chain(p)
     kd = p.damper.stage_stiffness(damper_stage)
     out = chain.roots(chain.stack(np.array([c_f + interface_damping]), np.array([kd])))
