@@ -46,10 +46,11 @@ class ReferenceSolution:
     elapsed: float  # wall time of the integration [s]
     method: str
     rtol: float
-    model: ReferenceModel = field(repr=False, default=None)
+    model: ReferenceModel | None = field(repr=False, default=None)  # set by integrate()
 
     @property
     def params(self) -> ClutchParameters:
+        assert self.model is not None  # ReferenceModel.integrate() sets it
         return self.model.params
 
     @property
@@ -77,6 +78,7 @@ class ReferenceSolution:
         return 0.5 * (self.params.inertias.as_array()[:, None] * self.speeds**2).sum(axis=0)
 
     def spring_energy(self) -> np.ndarray:
+        assert self.model is not None  # ReferenceModel.integrate() sets it
         return self.model.spring_energy(self.y)
 
 
@@ -312,7 +314,7 @@ class ReferenceModel:
 
         def lockup(t, y):  # |omega| - omega0, crossed downwards at lock-up (either slip sign)
             return abs(y[0] - y[1]) - self.w0
-        lockup.direction = -1.0
+        lockup.direction = -1.0  # type: ignore[attr-defined]  # solve_ivp reads an event's direction
 
         kwargs = {}
         if use_jacobian and method in ("LSODA", "BDF", "Radau"):

@@ -542,6 +542,7 @@ def write_report(result: Any, out: str | Path | None = None, *, metric: str | No
                                "n_samples": spec.n_samples, "n_done": len(df), "status": counts,
                                "metric": metric}
     b = spec.base
+    assert b is not None  # set by SweepSpec.__post_init__
     lines = [f"# Sweep report: {spec.name}", ""]
     if len(df) < spec.n_samples:
         lines += [f"**Incomplete:** {len(df)} of {spec.n_samples} samples are done "
