@@ -43,6 +43,21 @@ def test_writes_every_figure_and_both_reports(repro):
     assert len(rep.cases) == len(rp.LININGS) * len(rp.READINGS)
 
 
+def test_comparison_figure_has_no_twin_axes(repro):
+    # Issue 11: unlike quantities on twin axes look equal. Every panel has its own place, and
+    # the amplitudes are two panels, each with its quantity and unit on its y axis.
+    rep, _ = repro
+    fig = rp.plot_comparison(rep.cases)
+    boxes = [tuple(np.round(ax.get_position().bounds, 6)) for ax in fig.axes]
+    assert len(set(boxes)) == len(boxes)  # a twinx() would sit on its parent's box
+    for ax in fig.axes:
+        assert re.search(r"\[.+\]", ax.get_ylabel()), ax.get_ylabel()
+    labels = {ax.get_ylabel() for ax in fig.axes}
+    assert "dyn. propshaft torque p-p [N m]" in labels
+    assert "vehicle acceleration p-p [m/s$^2$]" in labels
+    assert len(fig.axes) == 4 * len(rp.READINGS)
+
+
 def test_progress_counts_every_step(repro):
     _, calls = repro
     n = calls[0][2]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -282,6 +283,11 @@ def test_figures_from_real_runs(tmp_path, params_b, run_b, validations):
             "sens.png": st.plot_sensitivity([st.release_time_sensitivity(
                 params_b, (3.0, 5.0), output_rate_hz=RATE)])}
     for name, f in figs.items():
+        for ax in f.axes:  # issue 11: every axis with its quantity and unit (colour bars too)
+            assert re.search(r"\w.*\[.+\]", ax.get_ylabel()), (name, ax.get_ylabel())
+            alone = len(ax.get_shared_x_axes().get_siblings(ax)) == 1  # no shared time axis
+            if ax.get_xlabel() or (alone and not hasattr(ax, "_colorbar")):
+                assert re.search(r"\w.*\[.+\]", ax.get_xlabel()), (name, ax.get_xlabel())
         path = save_figure(f, tmp_path / name, dpi=40)
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 5_000
 
@@ -303,3 +309,23 @@ def test_cli_stability(tmp_path, capsys):
         assert (out_dir / name).stat().st_size > 5_000
     assert main(["stability", "--clamp-load", "-3", "--quiet"]) == 2
     assert "--clamp-load" in capsys.readouterr().err
+
+
+def test_cli_stability_defaults_show_the_criterion(capsys):
+    # Issue 11: at the full clamp load every row was "capped" (friction torque above the engine's
+    # cap, the slope does not act). The default load is below the cap, so Eq. 1-2 decide: rows
+    # below the mu-v peak (dmu/dv < 0) grow, rows above it decay.
+    assert main(["stability", "--output-rate", "200", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    p = cj.paper_parameters()
+    fn = st.default_clamp_load(p)
+    R, n = p.clutch.mean_radius, p.clutch.friction_faces
+    assert fn < p.clutch.max_clamp_load and n * R * 0.371 * fn < p.engine.torque_cap
+    assert f"at F_n = {fn:g} N" in out
+    table = out.split("slip root [1/s]")[1].split("\n\n")[0].strip().splitlines()
+    rows = [ln.split() for ln in table]
+    assert len(rows) >= 5 and all(r[3] != "capped" for r in rows)
+    slipping = [(float(r[2]), float(r[5])) for r in rows if r[3] == "slipping"]
+    assert any(m < 0 and g > 0 for m, g in slipping)  # unstable (Eq. 2)
+    assert any(m > 0 and g < 0 for m, g in slipping)  # stable (Eq. 1)
+    assert "capped: the friction torque" not in out

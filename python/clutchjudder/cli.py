@@ -428,15 +428,22 @@ def _add_analysis_parsers(sub, add_param_source) -> None:
                     "load loss, their figures and stability.json.")
     add_param_source(stab)
     stab.add_argument("--clamp-load", type=float, metavar="N",
-                      help="clamp load F_n for Eq. 1-2 and the operating points [N] (default "
-                           "clutch.max_clamp_load)")
+                      help="clamp load F_n for Eq. 1-2, the operating points and the slope-"
+                           "damping map [N] (default: 90 %% of M_e / (n R max mu), the largest "
+                           "load at which the friction torque stays below the engine's torque "
+                           "cap at every slip speed, rounded down to 10 N: 2420 N for lining "
+                           "A; at the full clutch.max_clamp_load every operating point is "
+                           "'capped', the "
+                           "friction slope does not act and Eq. 1-2 decide nothing)")
     stab.add_argument("--damping", type=float, metavar="N_S_PER_M",
                       help="Eq. 1-2's c: equivalent translational damping per face at the mean "
                            "radius [N s/m] (default: the driveline's own, referred through the "
                            "judder mode)")
     stab.add_argument("--slip-speed", type=float, action="append", metavar="M_PER_S",
                       help="operating point slip speed v [m/s], 0 to 100 (repeatable; "
-                           "default a range)")
+                           "default 0.25 to 10 m/s up to the initial slip R |w_fly - w_disc|: "
+                           "both sides of the lining's mu-v peak, where dmu/dv < 0 (unstable, "
+                           "Eq. 2) and > 0 (stable, Eq. 1))")
     stab.add_argument("--out", metavar="DIR", help="write figures and stability.json here")
     stab.add_argument("--no-sensitivity", action="store_true",
                       help="skip the release-time and clamp-load sensitivities (with --out)")

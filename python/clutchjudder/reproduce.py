@@ -493,20 +493,25 @@ def _grows_why(c: Case, ref: Case, rd: str) -> str:
 # ---- figures -----------------------------------------------------------------------------
 def plot_comparison(cases: dict[str, Case], fig=None):
     """The linings side by side, one column per reading: driven (gearbox) speeds with the
-    flywheel, the dynamic propeller-shaft torque, and the judder amplitudes."""
+    flywheel, the dynamic propeller-shaft torque and, in two panels side by side (each its own
+    quantity and unit, no twin axes), the judder amplitudes: the dynamic torque p-p and the
+    vehicle acceleration p-p of every lining."""
     from matplotlib.figure import Figure
 
     from .metrics import RAD_S_TO_RPM
 
     readings = [r for r in READINGS if any(c.reading == r for c in cases.values())]
     fig = fig or Figure(figsize=(7.0 * len(readings), 10.0), layout="constrained")
-    axes = np.atleast_2d(fig.subplots(3, len(readings), squeeze=False))
+    grid = fig.add_gridspec(3, 2 * len(readings), height_ratios=(1.0, 1.0, 0.8))
     colours = st._LINING_COLOURS
+    bars = (("judder_torque_pp_Nm", "dyn. propshaft torque p-p", "N m", "torque"),
+            ("vehicle_accel_pp_mps2", "vehicle acceleration p-p", "m/s$^2$", "acceleration"))
     for j, rd in enumerate(readings):
         sub = [c for c in cases.values() if c.reading == rd]
         t0 = min(c.result.contact_time for c in sub) - 0.05
         t1 = max(c.stability.window[1] for c in sub) + 0.15
-        ax_w, ax_t, ax_b = axes[0, j], axes[1, j], axes[2, j]
+        ax_w = fig.add_subplot(grid[0, 2 * j:2 * j + 2])
+        ax_t = fig.add_subplot(grid[1, 2 * j:2 * j + 2], sharex=ax_w)
         for c in sub:
             r = c.result
             sel = (r.t >= t0) & (r.t <= t1)
@@ -521,21 +526,20 @@ def plot_comparison(cases: dict[str, Case], fig=None):
         ax_t.set_ylabel("dyn. propshaft torque [N m]")
         ax_t.set_xlabel("time [s]")
         ax_w.legend(fontsize="small", ncol=5)
+        for ax in (ax_w, ax_t):
+            ax.grid(True, color="0.88", lw=0.6)
+            ax.set_xlim(t0, t1)
         names = [c.lining for c in sub]
         x = np.arange(len(sub))
-        ax_b.bar(x - 0.2, [c.metrics["judder_torque_pp_Nm"] for c in sub], 0.4,
-                 color=[colours.get(n) for n in names], label="dyn. torque p-p [N m]")
-        ax_r = ax_b.twinx()
-        ax_r.bar(x + 0.2, [c.metrics["vehicle_accel_pp_mps2"] for c in sub], 0.4,
-                 color=[colours.get(n) for n in names], alpha=0.45, hatch="//",
-                 label="vehicle accel. p-p [m/s^2]")
-        ax_b.set_xticks(x, names)
-        ax_b.set_ylabel("dyn. torque p-p [N m] (solid)")
-        ax_r.set_ylabel("vehicle accel. p-p [m/s$^2$] (hatched)")
-        for ax in (ax_w, ax_t, ax_b):
-            ax.grid(True, color="0.88", lw=0.6)
-        for ax in (ax_w, ax_t):
-            ax.set_xlim(t0, t1)
+        for k, (metric, quantity, unit, short) in enumerate(bars):
+            ax = fig.add_subplot(grid[2, 2 * j + k])
+            ax.bar(x, [c.metrics[metric] for c in sub], 0.6,
+                   color=[colours.get(n) for n in names], gid=f"{metric}.{rd}")
+            ax.set_xticks(x, names)
+            ax.set_xlabel("lining")
+            ax.set_ylabel(f"{quantity} [{unit}]")
+            ax.set_title(f"{short} p-p in the slip window", fontsize="small")
+            ax.grid(True, axis="y", color="0.88", lw=0.6)
     fig.suptitle("Paper cases compared (Figs. 4-8): linings A, A-const, B, C, D")
     return fig
 

@@ -53,7 +53,9 @@ matplotlib, inside the functions that draw) and ``_analysis`` (:func:`analyse`).
 from __future__ import annotations
 
 from ._analysis import (
+    UNCAPPED_LOAD_FRACTION,
     analyse,
+    default_clamp_load,
 )
 from ._criterion import (
     ELEMENTS,
@@ -112,8 +114,9 @@ __all__ = [
     "Criterion", "ELEMENTS", "ENVELOPE_FREQUENCY_RTOL", "ENVELOPE_GROWTH_RTOL",
     "EngagementStability", "FIT_FREQUENCY_RTOL", "FIT_GROWTH_RTOL", "FRICTION_STATES",
     "GrowthEstimate", "GrowthValidation", "LinearStability", "MAX_SLIP_SPEED", "PAPER_SLIP_SPEED",
-    "SENSITIVITY_METRICS", "STUCK_DAMPING", "Sensitivity", "StabilityMap", "along_engagement",
-    "analyse", "clamp_load_sensitivity", "constant_slope_case", "envelope_growth",
+    "SENSITIVITY_METRICS", "STUCK_DAMPING", "Sensitivity", "StabilityMap", "UNCAPPED_LOAD_FRACTION",
+    "along_engagement", "analyse", "clamp_load_sensitivity", "constant_slope_case",
+    "default_clamp_load", "envelope_growth",
     "equivalent_damping", "friction_damping", "ideal_slip_amplification", "linearise",
     "map_slip_load", "map_slope_damping", "paper_criterion", "plot_engagement_stability",
     "plot_friction_curves", "plot_growth_validation", "plot_map", "plot_maps", "plot_sensitivity",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -34,6 +35,34 @@ if TYPE_CHECKING:
 # The paper's initial slip speed at the mean radius: 1000 rpm at R = 0.1 m [m/s] (MODEL.md 3, 5).
 
 
+# The default clamp load of :func:`analyse` is this fraction of the largest load at which the
+# friction torque stays below the engine's torque cap at every slip speed (see below).
+UNCAPPED_LOAD_FRACTION = 0.9
+
+
+def default_clamp_load(params: ClutchParameters) -> float:
+    """The clamp load [N] at which :func:`analyse` (and ``clutchjudder stability``) looks.
+
+    At the full clamp load (``clutch.max_clamp_load``, 6000 N in the paper) the friction torque
+    n R mu(v) F_n is far above the engine's torque cap M_e at every slip speed, so the
+    linearised friction is "capped" (M_f = M_e, its slope does not act) and the criterion of
+    Eq. 1-2 decides nothing. Judder is decided while the load rises through the range where
+    the friction torque is below the cap: this returns ``UNCAPPED_LOAD_FRACTION`` (0.9) of
+    the largest such load over the whole slip range 0 to R |omega_fly - omega_disc| at the
+    start, M_e / (n R max mu(v)), rounded down to 10 N, and ``clutch.max_clamp_load`` if
+    that is smaller (2420 N for the paper's lining A, 1490 N for D).
+    """
+    p = params
+    R, nf = p.clutch.mean_radius, p.clutch.friction_faces
+    v_top = R * abs(p.initial.flywheel_speed - p.initial.driven_speed)
+    mu_max = float(np.max(p.lining.mu(np.linspace(0.0, v_top, 2001))))
+    full = float(p.clutch.max_clamp_load)
+    if not (mu_max > 0 and math.isfinite(p.engine.torque_cap)):
+        return full
+    fn = UNCAPPED_LOAD_FRACTION * p.engine.torque_cap / (nf * R * mu_max)
+    return min(full, math.floor(fn / 10.0) * 10.0 if fn >= 10.0 else fn)
+
+
 # ==== one call for the CLI =================================================================
 def analyse(params: ClutchParameters, clamp_load: float | None = None,
             damping: float | None = None, slip_speeds: Sequence[float] | None = None,
@@ -41,7 +70,8 @@ def analyse(params: ClutchParameters, clamp_load: float | None = None,
             output_rate_hz: float = 1000.0, dpi: float = 120, progress=None) -> dict[str, Any]:
     """The judder-propensity analysis of one parameter set, as a JSON-ready dict.
 
-    Eq. 1-2 at ``clamp_load`` [N] (default ``clutch.max_clamp_load``) with ``damping`` c
+    Eq. 1-2 at ``clamp_load`` [N] (default :func:`default_clamp_load`: below the engine's
+    torque cap, where the friction slope acts) with ``damping`` c
     [N s/m] (default: the driveline's c_eq), the linearised driveline at ``slip_speeds``
     [m/s], the growth rate along the simulated engagement and, with ``out_dir``, the figures
     (criterion, maps, engagement stability, sensitivities) and ``stability.json`` written
@@ -57,7 +87,7 @@ def analyse(params: ClutchParameters, clamp_load: float | None = None,
             raise ParameterError(f"slip_speeds[{i}]", v,
                                  f"must be a number from 0 to {MAX_SLIP_SPEED:g} m/s", "m/s")
     p = params
-    fn = p.clutch.max_clamp_load if clamp_load is None else float(clamp_load)
+    fn = default_clamp_load(p) if clamp_load is None else float(clamp_load)
     c_eq = equivalent_damping(p)
     c = c_eq if damping is None else float(damping)
     v_top = p.clutch.mean_radius * abs(p.initial.flywheel_speed - p.initial.driven_speed)

@@ -177,7 +177,8 @@ def sensitivity(params: ClutchParameters, parameter: str, values: Sequence[float
                 label: str | None = None, t_after_release: float = 2.0,
                 output_rate_hz: float = 1000.0, progress=None) -> Sensitivity:
     """Simulate ``params`` with ``parameter`` (a dotted name) at each of ``values``; each run
-    lasts until ``t_after_release`` [s] after the end of the pedal release."""
+    lasts until ``t_after_release`` [s] after the end of the pedal release. ``label``: the
+    axis label (default: the parameter's description, name and unit)."""
     from ..simulate import simulate
 
     vals = np.asarray(values, dtype=float)
@@ -197,7 +198,10 @@ def sensitivity(params: ClutchParameters, parameter: str, values: Sequence[float
         out["time_unstable_s"].append(es.time_unstable_s)
         if progress is not None:
             progress(f"{parameter} = {value:g}", i + 1, len(vals))
-    return Sensitivity(parameter=parameter, label=label or parameter, values=vals,
+    if label is None:  # the axis label: the parameter's description and unit
+        row = next((d for d in params.describe() if d["name"] == parameter), None)
+        label = parameter if row is None else f"{row['doc']} ({parameter}) [{row['unit']}]"
+    return Sensitivity(parameter=parameter, label=label, values=vals,
                        metrics={k: np.array(v) for k, v in out.items()})
 
 

@@ -59,7 +59,7 @@ def plot_friction_curves(linings: Sequence[FrictionMaterial | str] | None = None
                  label="Eq. 2 boundary $-c/F_n$" + ("" if damping == 0 else
                                                      f" ({damping:g} N s/m, {clamp_load:g} N)"))
     ax_mu.set_ylabel(r"coefficient of friction $\mu$ [-]")
-    ax_d.set_ylabel(r"$d\mu/dv$ [s/m]")
+    ax_d.set_ylabel(r"friction slope $d\mu/dv$ [s/m]")
     ax_d.set_xlabel("slip speed $v$ at the mean radius [m/s]")
     ax_mu.legend(fontsize="small", ncol=len(mats))
     ax_d.legend(fontsize="small", loc="lower right")
@@ -94,8 +94,8 @@ def plot_engagement_stability(items: Sequence[tuple[str, Result, EngagementStabi
     for ax in axes[1:3]:
         ax.axhline(0.0, color="black", lw=0.8)
     axes[3].axhline(1.0, color="black", lw=0.8)
-    axes[0].set_ylabel("slip $v$ [m/s]")
-    axes[1].set_ylabel(r"$d\mu/dv$ [s/m]")
+    axes[0].set_ylabel("slip speed $v$\nat the mean radius [m/s]")
+    axes[1].set_ylabel("friction slope\n$d\\mu/dv$ [s/m]")
     axes[2].set_ylabel("judder-mode growth\nRe($\\lambda$) [1/s]")
     axes[3].set_ylabel("amplification\nexp($\\int$Re($\\lambda$)dt) [-]")
     axes[3].set_yscale("log")
@@ -164,38 +164,31 @@ def plot_maps(maps: Sequence[StabilityMap], fig: Figure | None = None,
 
 
 def plot_sensitivity(sens: Sequence[Sensitivity], fig: Figure | None = None) -> Figure:
-    """Judder amplitudes (dynamic propeller-shaft torque p-p, vehicle acceleration p-p) and
-    the linear amplification against each sensitivity's parameter."""
-    fig = fig or _new_figure(6.0 * len(sens), 7.0)
-    axes = np.atleast_2d(fig.subplots(2, len(sens), squeeze=False))
+    """Judder amplitudes (dynamic propeller-shaft torque p-p, vehicle acceleration p-p), the
+    linear amplification and the slip duration against each sensitivity's parameter: one
+    panel per quantity, each with its own unit (no twin axes), one column per sensitivity."""
+    rows = (("judder_torque_pp_Nm", "dyn. propshaft torque\np-p [N m]", "o-", "tab:purple"),
+            ("vehicle_accel_pp_mps2", "vehicle acceleration\np-p [m/s$^2$]", "s--", "tab:green"),
+            ("linear_amplification", "linear amplification\nexp($\\int$Re$\\lambda$ dt) [-]", "o-",
+             "tab:red"),
+            ("slip_duration_s", "slip duration\ncontact to lock-up [s]", "^:", "0.4"))
+    fig = fig or _new_figure(6.0 * len(sens), 9.0)
+    axes = np.atleast_2d(fig.subplots(len(rows), len(sens), squeeze=False, sharex="col"))
     for j, s in enumerate(sens):
-        ax, ax2 = axes[0, j], axes[1, j]
         m = s.metrics
-        ax.plot(s.values, m["judder_torque_pp_Nm"], "o-", color="tab:purple",
-                label="dyn. propshaft torque p-p [N m]", gid=f"torque_pp.{s.parameter}")
-        axr = ax.twinx()
-        axr.plot(s.values, m["vehicle_accel_pp_mps2"], "s--", color="tab:green",
-                 label="vehicle accel. p-p [m/s$^2$]")
-        ax.set_ylabel("torque p-p [N m]", color="tab:purple")
-        axr.set_ylabel("vehicle accel. p-p [m/s$^2$]", color="tab:green")
-        h = ax.get_lines() + axr.get_lines()
-        ax.legend(h, [x.get_label() for x in h], fontsize="small", loc="best")
         unlocked = ~np.asarray(m["locked_up"], dtype=bool)
-        if unlocked.any():
-            ax.plot(s.values[unlocked], m["judder_torque_pp_Nm"][unlocked], "x", color="black",
-                    ms=9, label="no lock-up")
-        ax2.plot(s.values, m["linear_amplification"], "o-", color="tab:red",
-                 label="linear amplification exp($\\int$Re$\\lambda$ dt)")
-        ax2.axhline(1.0, color="black", lw=0.8)
-        ax2r = ax2.twinx()
-        ax2r.plot(s.values, m["slip_duration_s"], "^:", color="0.4", label="slip duration [s]")
-        ax2.set_ylabel("amplification [-]", color="tab:red")
-        ax2r.set_ylabel("slip duration [s]", color="0.4")
-        h = ax2.get_lines()[:1] + ax2r.get_lines()
-        ax2.legend(h, [x.get_label() for x in h], fontsize="small", loc="best")
-        ax2.set_xlabel(s.label)
-        for a in (ax, ax2):
-            a.grid(True, color="0.88", lw=0.6)
+        for i, (key, ylabel, style, colour) in enumerate(rows):
+            ax = axes[i, j]
+            ax.plot(s.values, m[key], style, color=colour, gid=f"{key}.{s.parameter}")
+            if unlocked.any() and i == 0:
+                ax.plot(s.values[unlocked], m[key][unlocked], "x", color="black", ms=9,
+                        label="no lock-up")
+                ax.legend(fontsize="small", loc="best")
+            if key == "linear_amplification":
+                ax.axhline(1.0, color="black", lw=0.8)
+            ax.set_ylabel(ylabel)
+            ax.grid(True, color="0.88", lw=0.6)
+        axes[-1, j].set_xlabel(s.label)
     fig.suptitle("Sensitivity of judder to the driver (pedal release) and to clamp-load loss")
     return fig
 
@@ -229,9 +222,9 @@ def plot_growth_validation(validations: Sequence[GrowthValidation],
                      f"{v.predicted_frequency_hz:.4f} Hz; simulated {s.growth_rate:+.4f} 1/s at "
                      f"{s.frequency_hz:.4f} Hz (envelope {s.envelope_growth_rate:+.4f} 1/s)",
                      fontsize="small")
-        ax.set_ylabel("dyn. torque [N m]")
+        ax.set_ylabel("dyn. propshaft torque,\nless a cubic trend [N m]")
+        ax.set_xlabel("time [s]")  # every case has its own window: no shared time axis
         ax.grid(True, color="0.88", lw=0.6)
         ax.legend(fontsize="x-small", loc="upper left")
-    axes[-1].set_xlabel("time [s]")
     fig.suptitle("Growth-rate check: linearised judder mode against simulation")
     return fig
