@@ -357,6 +357,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if client is not None:
             client.close()
     counts = result.status_counts()
+    assert result.n_run is not None  # sweep() sets it
     rate = (result.n_run / result.elapsed_s) if result.elapsed_s else math.nan
     print(f"ran {result.n_run} samples in {result.elapsed_s:.1f} s ({rate:.1f} samples/s); "
           + ", ".join(f"{k} {v}" for k, v in counts.items()))
@@ -384,7 +385,8 @@ def _cmd_sweep_report(args: argparse.Namespace) -> int:
     summary = json.loads((path.parent / "summary.json").read_text())
     pr = summary.get("probability")
     if pr is not None:
-        print(Probability(**{k: (math.nan if v is None else v) for k, v in pr.items()}))
+        fields: dict[str, Any] = {k: (math.nan if v is None else v) for k, v in pr.items()}
+        print(Probability(**fields))
     print(f"wrote {path}")
     return 0
 
@@ -471,6 +473,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         raise _CliError(f"cannot write {args.out}: {e.strerror or e}") from None
     print(f"{_version_string()}: reproduce")
     print()
+    rows: list[tuple[str, ...]]  # the tables below differ in width
     rows = [("case", "lock-up [s]", "judder f [Hz]", "torque p-p [N m]", "accel p-p [m/s^2]",
              "linear amplification")]
     for c in rep.cases.values():
@@ -538,6 +541,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
           f"across the faces is c = c_t / ({nf:g} R^2); the driveline's own damping gives "
           f"c_eq = {rep['equivalent_damping_N_s_per_m']:.4g} N s/m)")
     ranges = ", ".join(f"{a:.2f}-{b:.2f} m/s" for a, b in crit.unstable_ranges) or "none"
+    rows: list[tuple[str, ...]]  # the tables below differ in width
     rows = [("critical slope -c/F_n", f"{crit.critical_slope:.4g}", "s/m"),
             ("unstable slip speeds (Eq. 2)", ranges,
              f"({100 * crit.unstable_fraction:.0f} % of 0-{crit.slip_speed[-1]:.2f} m/s)"),

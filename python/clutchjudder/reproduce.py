@@ -300,7 +300,7 @@ def evaluate_claims(cases: dict[str, Case], validations: dict[str, list[st.Growt
     verdicts, model = {}, {}
     worst_text = []
     for rd in readings:
-        worst = {k: max(four, key=lambda lin, k=k: get(lin, rd).metrics[k])
+        worst = {k: max(four, key=lambda lin: get(lin, rd).metrics[k])  # called at once: no k=k
                  for k, *_ in AMPLITUDE_METRICS}
         n_b = sum(w == "B" for w in worst.values())
         verdicts[rd] = AGREES if n_b == len(worst) else PARTLY if n_b else DISAGREES
@@ -371,10 +371,10 @@ def evaluate_claims(cases: dict[str, Case], validations: dict[str, list[st.Growt
     verdicts, model = {}, {}
     for rd in readings:
         b = get("B", rd)
-        ok = {lin: all(get(lin, rd).metrics[k] < b.metrics[k] for k, *_ in AMPLITUDE_METRICS)
-              for lin in ("C", "D")}
-        verdicts[rd] = AGREES if all(ok.values()) else PARTLY if any(ok.values()) else DISAGREES
-        model[rd] = "; ".join(f"{lin}: {_amps(get(lin, rd))} ({'below' if ok[lin] else 'not below'} "
+        below = {lin: all(get(lin, rd).metrics[k] < b.metrics[k] for k, *_ in AMPLITUDE_METRICS)
+                 for lin in ("C", "D")}
+        verdicts[rd] = AGREES if all(below.values()) else PARTLY if any(below.values()) else DISAGREES
+        model[rd] = "; ".join(f"{lin}: {_amps(get(lin, rd))} ({'below' if below[lin] else 'not below'} "
                               f"B's {_amps(b)})" for lin in ("C", "D"))
     claims.append(Claim(
         "CD-acceptable", "Sec. 6, Figs. 7-8", "C and D give an acceptable take-up (less judder "
@@ -569,7 +569,7 @@ def _stick_slip(cases: dict[str, Case], mode: bool | None, output_rate_hz: float
         step[0] += 1
         if progress:
             progress(f"stick-slip {key}", step[0], n_steps)
-        row = {"case": key, "lining": c.lining, "reading": c.reading}
+        row: dict[str, Any] = {"case": key, "lining": c.lining, "reading": c.reading}
         for label, cc in (("karnopp", c), ("stick_slip", s)):
             row[label] = {**{m: cc.metrics[m] for m in ("lockup_time_s", "flywheel_drop_pct",
                                                           "judder_frequency_hz", *[a for a, *_ in
@@ -683,7 +683,7 @@ def reproduce(out_dir: str | Path, *, output_rate_hz: float = 1000.0, rtol: floa
             c.figure = name
             files.append(name)
             tick(f"figure {name}")
-        figs = [("comparison.png", lambda: plot_comparison(cases)),
+        figs: list[tuple[str, Callable[..., Any]]] = [("comparison.png", lambda: plot_comparison(cases)),
                 ("friction_linings.png", lambda: st.plot_friction_curves(list(LININGS)))]
         for rd in readings:
             figs.append((f"stability_engagement_{rd}.png", lambda rd=rd: st.plot_engagement_stability(
