@@ -16,12 +16,12 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..parameters import ClutchParameters, paper_parameters
+from . import _designs
 from ._base import (
     _DESIGN_BYTES_PER_VALUE,
     _INDEXED,
     _MAX_NAME,
     _MAX_SEED,
-    _U_MIN,
     DESIGNS,
     MAX_DESIGN_VALUES,
     MAX_LEVELS,
@@ -29,7 +29,6 @@ from ._base import (
     MAX_SPEC_BYTES,
     SweepSpecError,
     _metric_names,
-    _special,
 )
 from ._distributions import Choice, CorrelatedGroup, Distribution, _number, distribution_from_dict
 from ._names import _resolve, apply_values
@@ -417,7 +416,7 @@ class SweepSpec:
             self._cache["levels"] = [self._levels_of(nm, d) for nm, d in self.parameters.items()]
         return self._cache["levels"]
 
-    # ---- sampling --------------------------------------------------------------------------
+    # ---- sampling (the designs themselves: _designs.py) --------------------------------------
     def unit_sample(self, start: int = 0, stop: int | None = None) -> np.ndarray:
         """Rows ``start:stop`` of the design in the unit cube, after the copula
         (probabilities fed to each marginal's ppf), shape (stop - start, d)."""
@@ -428,53 +427,18 @@ class SweepSpec:
         if self.design == "factorial":
             raise ValueError("a factorial design has levels, not unit samples")
         if self.design == "random":
-            u = np.empty((stop - start, d))
-            for j, i in enumerate(range(start, stop)):
-                rng = np.random.default_rng(np.random.SeedSequence(entropy=self.seed, spawn_key=(i,)))
-                u[j] = rng.random(d)
+            u = _designs.random_rows(self.seed, d, start, stop)
         elif self.design == "sobol":
-            from scipy.stats import qmc
-
-            eng = qmc.Sobol(d, scramble=True, rng=np.random.default_rng(np.random.SeedSequence(self.seed)))
-            if start:
-                eng.fast_forward(start)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                u = eng.random(stop - start)
+            u = _designs.sobol_rows(self.seed, d, start, stop)
         else:
             u = self._whole_design()[start:stop].copy()
-        u = np.clip(u, _U_MIN, 1.0 - _U_MIN)
-        index = {nm: j for j, nm in enumerate(self.parameters)}
-        for g in self.correlated:
-            cols = [index[nm] for nm in g.names]
-            z = _special().ndtri(u[:, cols])
-            chol = g.cholesky
-            # z @ chol.T, spelled out element by element: a BLAS product may round differently
-            # with the number of rows, and a sample must not depend on the chunk it is in
-            zc = np.zeros_like(z)
-            for i in range(len(cols)):
-                for j in range(i + 1):
-                    zc[:, i] += chol[i, j] * z[:, j]
-            u[:, cols] = np.clip(_special().ndtr(zc), _U_MIN, 1.0 - _U_MIN)
-        return u
+        return _designs.correlate(u, list(self.parameters), self.correlated)
 
     def _whole_design(self) -> np.ndarray:
         if "design" not in self._cache:
-            d = len(self.parameters)
-            rng = np.random.default_rng(np.random.SeedSequence(self.seed))
-            if self.design == "lhs":
-                from scipy.stats import qmc
-
-                u = qmc.LatinHypercube(d, rng=rng).random(self.n)
-            else:  # saltelli
-                from SALib.sample import sobol as salib_sobol
-
-                problem = {"num_vars": d, "names": list(self.parameters), "bounds": [[0.0, 1.0]] * d}
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    u = salib_sobol.sample(problem, self.n, calc_second_order=self.second_order,
-                                           scramble=True, seed=rng)
-            self._cache["design"] = np.ascontiguousarray(u, dtype=float)
+            assert self.n is not None  # set by __post_init__ (_check_n)
+            self._cache["design"] = _designs.whole_design(self.design, self.seed, self.n,
+                                                          list(self.parameters), self.second_order)
         return self._cache["design"]
 
     def sample(self, start: int = 0, stop: int | None = None) -> dict[str, np.ndarray]:
@@ -484,13 +448,7 @@ class SweepSpec:
         if self.design == "factorial":
             if not 0 <= start <= stop <= self.n_samples:
                 raise IndexError(f"sample range {start}:{stop} outside 0:{self.n_samples}")
-            levels = self._factorial_levels()
-            digits = np.unravel_index(np.arange(start, stop), [len(lv) for lv in levels])
-            out = {}
-            for (nm, dist), lv, dg in zip(self.parameters.items(), levels, digits, strict=True):
-                arr = np.array(lv, dtype=float if dist.numeric else object)
-                out[nm] = arr[dg]
-            return out
+            return _designs.factorial_rows(self.parameters, self._factorial_levels(), start, stop)
         u = self.unit_sample(start, stop)
         return {nm: np.asarray(dist.ppf(u[:, j])) for j, (nm, dist) in enumerate(self.parameters.items())}
 
