@@ -4,11 +4,10 @@ tight-tolerance methods. Reproducers of the failures the fuzz found are kept her
 
 import numpy as np
 import pytest
+from _fuzz import random_engagement, random_engagements
 
 import clutchjudder as cj
 from clutchjudder.batch import run_batch
-
-from _fuzz import random_engagement, random_engagements
 
 SPEEDS = slice(1, 8)
 

@@ -29,8 +29,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats
 
-from ._common import METRIC_LABELS as _METRICS
 from ._common import INDEXED_NAME
+from ._common import METRIC_LABELS as _METRICS
 from ._common import SUFFIX_UNITS as _SUFFIX_UNITS
 from .sweep import SweepResult
 
