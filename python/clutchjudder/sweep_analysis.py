@@ -29,7 +29,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats
 
-from ._common import INDEXED_NAME
+from ._common import INDEXED_NAME, json_ready
 from ._common import METRIC_LABELS as _METRICS
 from ._common import SUFFIX_UNITS as _SUFFIX_UNITS
 from .sweep import SweepResult
@@ -495,18 +495,6 @@ def _md_table(header: list[str], rows: list[list[Any]]) -> list[str]:
     return out
 
 
-def _json_ready(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _json_ready(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_ready(v) for v in x]
-    if isinstance(x, np.generic):
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
-
-
 def write_report(result: Any, out: str | Path | None = None, *, metric: str | None = None,
                  threshold: float | None = None, above: bool | None = None,
                  confidence: float | None = None, method: str | None = None) -> Path:
@@ -659,7 +647,7 @@ def write_report(result: Any, out: str | Path | None = None, *, metric: str | No
         lines += [f"![Sobol indices of {metric}](figures/sobol.png)", ""]
     path = out / "report.md"
     path.write_text("\n".join(lines))
-    (out / "summary.json").write_text(json.dumps(_json_ready(summary), indent=1) + "\n")
+    (out / "summary.json").write_text(json.dumps(json_ready(summary), indent=1) + "\n")
     return path
 
 
