@@ -405,7 +405,7 @@ inline void root_sides(const ModelData& m, const Mode& mode, int* side) {
 // is found where the function is past its surface by the tolerance, unambiguously.
 // Tolerances: 1e-11 of the speeds for the slip functions [rad/s]; 1e-10 of the torques for the
 // torque functions [N m]; none for mu (a zero is a failure); 1e-12 rad for the damper breaks.
-// Paper engagement: event times move by < 1e-11 s.
+// Paper engagements (linings A-D, both friction models): event times moved by < 2e-11 s.
 inline void root_shifts(const ModelData& m, const Mode& mode, const double* y, double* shift) {
   std::array<int, kFixedRoots + kMaxDamperBreaks> side{};
   root_sides(m, mode, side.data());

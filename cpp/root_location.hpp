@@ -15,7 +15,8 @@ inline bool crossed(double ga, double gb) {
 
 // At a restart the mode says on which side of each switching surface the state is (side[r] =
 // +1, -1, or 0 for no side). A function exactly zero there (the root just located, or a damper
-// break the twist starts on), or a rounding's width on the other side, is given the mode's side:
+// break the twist starts on), or on the other side, is given the mode's side (a state really
+// on the other side is then found at the first point looked at, as a switch back):
 // CVODE's rule, a function zero at the earlier point is inactive, would miss the surface being
 // crossed back before the next point looked at, and the integrator would then keep a mode the
 // state has left (a damper stage 0.16 ms long, missed, kept the wrong stiffness for 0.7 s).
