@@ -28,6 +28,8 @@ message(STATUS "SUNDIALS ${SUNDIALS_VERSION} from ${SUNDIALS_DIR}; Eigen ${Eigen
 # The native core: no Python headers here.
 add_library(clutchjudder_core STATIC
   cpp/engagement.cpp
+  cpp/driveline_model.cpp
+  cpp/driveline_engagement.cpp
   cpp/runge_kutta.cpp
   cpp/metrics.cpp
   cpp/batch.cpp

@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "batch.hpp"
+#include "driveline_engagement.hpp"
+#include "driveline_model.hpp"
 #include "engagement.hpp"
 #include "metrics.hpp"
 #include "model.hpp"
@@ -206,6 +208,313 @@ py::dict batch(const py::list& models, const Array& y0_absolute, const Array& t_
   return r;
 }
 
+// ---- any driveline (driveline_model.hpp) from the spec dict of clutchjudder.driveline ----
+
+// The native driveline and the names its rows are labelled with.
+struct NativeDriveline {
+  dl::Driveline d;
+  std::string name;
+  std::vector<std::string> bodies, compliances, clutches;
+};
+
+double number_of(const py::dict& d, const char* key, const std::string& where) {
+  if (!d.contains(key)) throw std::invalid_argument(where + ": missing '" + key + "'");
+  return d[key].cast<double>();
+}
+
+std::vector<double> numbers_of(const py::dict& d, const char* key, const std::string& where,
+                               std::size_t max_size = 100000) {
+  if (!d.contains(key)) throw std::invalid_argument(where + ": missing '" + key + "'");
+  auto v = d[key].cast<std::vector<double>>();
+  if (v.size() > max_size) throw std::invalid_argument(where + ": '" + key + "' too long");
+  return v;
+}
+
+dl::Signal signal_of(const py::handle& terms, const std::string& where) {
+  dl::Signal s;
+  const auto list = terms.cast<py::list>();
+  if (list.size() > static_cast<std::size_t>(dl::kMaxTerms))
+    throw std::invalid_argument(where + ": at most 64 terms");
+  for (const auto& item : list) {
+    const auto t = item.cast<py::dict>();
+    const auto kind = t["kind"].cast<std::string>();
+    dl::Term term;
+    if (kind == "constant") {
+      term.kind = dl::TermConstant;
+      term.p[0] = number_of(t, "value", where);
+    } else if (kind == "step") {
+      term.kind = dl::TermStep;
+      term.p = {number_of(t, "time", where), number_of(t, "height", where), 0.0, 0.0};
+    } else if (kind == "ramp") {
+      term.kind = dl::TermRamp;
+      term.p = {number_of(t, "start", where), number_of(t, "end", where), number_of(t, "height", where), 0.0};
+      if (!(term.p[1] > term.p[0])) throw std::invalid_argument(where + ": a ramp must end after it starts");
+    } else if (kind == "sine") {
+      term.kind = dl::TermSine;
+      term.p = {number_of(t, "amplitude", where), number_of(t, "frequency", where),
+                t.contains("phase") ? t["phase"].cast<double>() : 0.0,
+                t.contains("start") ? t["start"].cast<double>() : 0.0};
+    } else if (kind == "table") {
+      term.kind = dl::TermTable;
+      term.time = numbers_of(t, "time", where);
+      term.value = numbers_of(t, "value", where);
+      if (term.time.empty() || term.time.size() != term.value.size())
+        throw std::invalid_argument(where + ": a table needs equal, non-empty time and value lists");
+      for (std::size_t i = 1; i < term.time.size(); ++i)
+        if (!(term.time[i] > term.time[i - 1])) throw std::invalid_argument(where + ": table times must increase");
+    } else {
+      throw std::invalid_argument(where + ": unknown signal term '" + kind + "'");
+    }
+    s.terms.push_back(std::move(term));
+  }
+  return s;
+}
+
+FrictionLaw law_of(const py::dict& lining, const std::string& where) {
+  FrictionLaw law;
+  if (lining.contains("coefficients")) {
+    const auto c = numbers_of(lining, "coefficients", where, kMaxPolyCoefficients);
+    if (c.empty()) throw std::invalid_argument(where + ": no coefficients");
+    law.n_coefficients = static_cast<int>(c.size());
+    std::copy(c.begin(), c.end(), law.coefficients.begin());
+  } else {
+    law.n_coefficients = 0;
+    const auto v = numbers_of(lining, "speed", where), mu = numbers_of(lining, "mu", where);
+    if (v.size() < 2 || v.size() != mu.size()) throw std::invalid_argument(where + ": table needs >= 2 points");
+    law.table = make_pchip(v, mu, Extrapolation::Linear);
+  }
+  return law;
+}
+
+HermiteCurve points_of(const py::handle& pts, Extrapolation e, const std::string& where) {
+  const auto rows = pts.cast<std::vector<std::vector<double>>>();
+  std::vector<double> x, y;
+  for (const auto& r : rows) {
+    if (r.size() != 2) throw std::invalid_argument(where + ": points are (x, y) pairs");
+    x.push_back(r[0]);
+    y.push_back(r[1]);
+  }
+  if (x.size() < 2) throw std::invalid_argument(where + ": need >= 2 points");
+  return make_pchip(x, y, e);
+}
+
+std::unique_ptr<NativeDriveline> make_driveline(const py::dict& spec) {
+  auto out = std::make_unique<NativeDriveline>();
+  dl::Driveline& d = out->d;
+  out->name = spec.contains("name") ? spec["name"].cast<std::string>() : "driveline";
+  const auto bodies = spec["bodies"].cast<py::list>();
+  if (bodies.size() < 2 || bodies.size() > static_cast<std::size_t>(dl::kMaxBodies))
+    throw std::invalid_argument("bodies: between 2 and 32 are allowed");
+  d.n_bodies = static_cast<int>(bodies.size());
+  for (int b = 0; b < d.n_bodies; ++b) {
+    const auto body = bodies[static_cast<std::size_t>(b)].cast<py::dict>();
+    const std::string where = "bodies[" + std::to_string(b) + "]";
+    out->bodies.push_back(body["name"].cast<std::string>());
+    d.inertia[b] = number_of(body, "inertia", where);
+    d.ground_damping[b] = body.contains("ground_damping") ? body["ground_damping"].cast<double>() : 0.0;
+    d.initial_speed[b] = body.contains("initial_speed") ? body["initial_speed"].cast<double>() : 0.0;
+  }
+  auto body_index = [&](const py::dict& e, const char* key, const std::string& where) {
+    const int i = e[key].cast<int>();
+    if (i < 0 || i >= d.n_bodies) throw std::invalid_argument(where + ": body index out of range");
+    return i;
+  };
+  const auto comps = spec.contains("compliances") ? spec["compliances"].cast<py::list>() : py::list();
+  if (comps.size() > static_cast<std::size_t>(dl::kMaxCompliances))
+    throw std::invalid_argument("compliances: at most 64");
+  for (std::size_t j = 0; j < comps.size(); ++j) {
+    const auto c = comps[j].cast<py::dict>();
+    const std::string where = "compliances[" + std::to_string(j) + "]";
+    dl::Compliance k;
+    k.a = body_index(c, "first", where);
+    k.b = body_index(c, "second", where);
+    k.ratio = c.contains("ratio") ? c["ratio"].cast<double>() : 1.0;
+    k.scale = c.contains("scale") ? c["scale"].cast<double>() : 1.0;
+    const auto angles = numbers_of(c, "angles", where), torques = numbers_of(c, "torques", where),
+               stiff = numbers_of(c, "stiffness", where);
+    if (angles.size() > static_cast<std::size_t>(kMaxDamperBreaks) || torques.size() != angles.size() ||
+        stiff.size() != angles.size() + 1)
+      throw std::invalid_argument(where + ": need n <= 7 break angles, n torques and n + 1 stiffnesses");
+    k.spring.n_breaks = static_cast<int>(angles.size());
+    std::copy(angles.begin(), angles.end(), k.spring.angle.begin());
+    std::copy(torques.begin(), torques.end(), k.spring.torque.begin());
+    std::copy(stiff.begin(), stiff.end(), k.spring.stiffness.begin());
+    k.damping = c.contains("damping") ? c["damping"].cast<double>() : 0.0;
+    k.hysteresis = c.contains("hysteresis") ? c["hysteresis"].cast<double>() : 0.0;
+    d.compliances.push_back(k);
+    d.initial_twist.push_back(c.contains("initial_twist") ? c["initial_twist"].cast<double>() : 0.0);
+    out->compliances.push_back(c["name"].cast<std::string>());
+  }
+  const auto clutches = spec.contains("clutches") ? spec["clutches"].cast<py::list>() : py::list();
+  if (clutches.size() > static_cast<std::size_t>(dl::kMaxClutches))
+    throw std::invalid_argument("clutches: at most 8");
+  d.n_clutches = static_cast<int>(clutches.size());
+  for (std::size_t i = 0; i < clutches.size(); ++i) {
+    const auto c = clutches[i].cast<py::dict>();
+    const std::string where = "clutches[" + std::to_string(i) + "]";
+    dl::Friction f;
+    f.a = body_index(c, "first", where);
+    f.b = body_index(c, "second", where);
+    f.ratio = c.contains("ratio") ? c["ratio"].cast<double>() : 1.0;
+    f.scale = c.contains("scale") ? c["scale"].cast<double>() : 1.0;
+    f.law = law_of(c["lining"].cast<py::dict>(), where + ".lining");
+    f.radius = number_of(c, "radius", where);
+    f.faces = number_of(c, "faces", where);
+    const auto model = c["model"].cast<std::string>();
+    if (model != "karnopp" && model != "stick-slip")
+      throw std::invalid_argument(where + ": model must be 'karnopp' or 'stick-slip'");
+    f.exact = model == "stick-slip";
+    f.band_speed = number_of(c, "band_speed", where);
+    f.static_peak = c.contains("static_peak") ? c["static_peak"].cast<double>() : 1.0;
+    f.torque_cap = c.contains("torque_cap") && !c["torque_cap"].is_none() ? c["torque_cap"].cast<double>()
+                                                                          : std::numeric_limits<double>::infinity();
+    const auto nf = c["normal_force"].cast<py::dict>();
+    const auto kind = nf["kind"].cast<std::string>();
+    if (kind == "cushion") {
+      f.normal = dl::NormalCushion;
+      f.max_clamp_load = number_of(nf, "max_clamp_load", where);
+      f.plate_travel = number_of(nf, "plate_travel", where);
+      f.cushion_travel = number_of(nf, "cushion_travel", where);
+      f.release_time = number_of(nf, "release_time", where);
+      f.cushion = points_of(nf["cushion"], Extrapolation::Clamp, where + ".cushion");
+      f.release = points_of(nf["release"], Extrapolation::Clamp, where + ".release");
+    } else if (kind == "signal") {
+      f.normal = dl::NormalSignal;
+      f.signal = signal_of(nf["terms"], where + ".normal_force");
+    } else {
+      throw std::invalid_argument(where + ": normal_force kind must be 'cushion' or 'signal'");
+    }
+    if (!(f.radius > 0 && f.faces > 0 && f.band_speed > 0 && f.static_peak >= 1.0 && f.torque_cap > 0))
+      throw std::invalid_argument(where + ": radius, faces, band_speed, torque_cap > 0 and static_peak >= 1 needed");
+    d.friction.push_back(f);
+    out->clutches.push_back(c["name"].cast<std::string>());
+  }
+  const auto sources = spec.contains("sources") ? spec["sources"].cast<py::list>() : py::list();
+  if (sources.size() > 32) throw std::invalid_argument("sources: at most 32");
+  for (std::size_t i = 0; i < sources.size(); ++i) {
+    const auto s = sources[i].cast<py::dict>();
+    const std::string where = "sources[" + std::to_string(i) + "]";
+    dl::Source src;
+    src.body = body_index(s, "body", where);
+    src.factor = s.contains("factor") ? s["factor"].cast<double>() : 1.0;
+    const auto tq = s["torque"].cast<py::dict>();
+    const auto kind = tq["kind"].cast<std::string>();
+    if (kind == "signal") {
+      src.kind = dl::SourceSignal;
+      src.torque = signal_of(tq["terms"], where);
+    } else if (kind == "map") {
+      src.kind = dl::SourceMap;
+      src.speed = numbers_of(tq, "speed", where, 1000);
+      src.throttle = numbers_of(tq, "throttle", where, 1000);
+      const auto rows = tq["torque"].cast<std::vector<std::vector<double>>>();
+      if (src.speed.empty() || src.throttle.empty() || rows.size() != src.speed.size())
+        throw std::invalid_argument(where + ": the map needs one torque row per speed");
+      for (const auto& r : rows) {
+        if (r.size() != src.throttle.size()) throw std::invalid_argument(where + ": one torque per throttle");
+        src.table.insert(src.table.end(), r.begin(), r.end());
+      }
+      src.throttle_signal = signal_of(tq["throttle_signal"], where + ".throttle_signal");
+    } else {
+      throw std::invalid_argument(where + ": torque kind must be 'signal' or 'map'");
+    }
+    d.sources.push_back(std::move(src));
+  }
+  d.finalize();
+  return out;
+}
+
+dl::Engagement& thread_driveline_engagement() {
+  thread_local std::unique_ptr<dl::Engagement> e;
+  if (!e) e = std::make_unique<dl::Engagement>();
+  return *e;
+}
+
+py::dict run_driveline(const NativeDriveline& nd, const Array& y0, const Array& t_out, double rtol,
+                       double atol, long max_steps, long max_events, double max_step, int max_order,
+                       bool stability_limit_detection, int method) {
+  const dl::Driveline& d = nd.d;
+  if (y0.size() != d.n_states) throw std::invalid_argument("initial state: expected n_states values");
+  const int n = static_cast<int>(t_out.size());
+  const int cols = dl::column_count(d);
+  py::array_t<double> out({std::max(n, 0), cols});
+  const RunOptions opt = run_options(rtol, atol, max_steps, max_events, max_step, max_order,
+                                     stability_limit_detection, method);
+  dl::Status st;
+  {
+    const double* t = t_out.data();
+    const double* y = y0.data();
+    double* o = out.mutable_data();
+    py::gil_scoped_release nogil;
+    st = thread_driveline_engagement().run(d, y, opt, t, n, o);
+  }
+  py::array_t<double> events({static_cast<int>(st.events.size()), 4});
+  auto ev = events.mutable_unchecked<2>();
+  for (std::size_t i = 0; i < st.events.size(); ++i) {
+    ev(i, 0) = st.events[i].t;
+    ev(i, 1) = st.events[i].kind;
+    ev(i, 2) = st.events[i].element;
+    ev(i, 3) = st.events[i].value;
+  }
+  const SolverStats& s = st.stats;
+  py::dict stats;
+  stats["steps"] = s.steps;
+  stats["rhs_evals"] = s.rhs_evals;
+  stats["jacobian_evals"] = s.jac_evals;
+  stats["linear_setups"] = s.lin_setups;
+  stats["error_test_failures"] = s.err_test_fails;
+  stats["nonlinear_iterations"] = s.nonlin_iters;
+  stats["nonlinear_convergence_failures"] = s.nonlin_conv_fails;
+  stats["root_function_evals"] = s.root_evals;
+  stats["restarts"] = s.restarts;
+  stats["explicit_steps"] = s.explicit_steps;
+  stats["exponential_steps"] = s.exponential_steps;
+  stats["exponentials"] = s.exponentials;
+  stats["last_step"] = s.last_step;
+  py::dict r;
+  r["flag"] = st.flag;
+  r["flag_name"] = st.flag_name;
+  r["message"] = st.message;
+  r["t_reached"] = st.t_reached;
+  r["rows"] = st.rows_filled;
+  r["output"] = out;
+  r["events"] = events;
+  r["stats"] = stats;
+  return r;
+}
+
+dl::Mode dl_mode(const NativeDriveline& nd, const py::tuple& m) {
+  const dl::Driveline& d = nd.d;
+  if (m.size() != 3) throw std::invalid_argument("mode: (regions, capped, stages)");
+  const auto region = m[0].cast<std::vector<int>>();
+  const auto capped = m[1].cast<std::vector<bool>>();
+  const auto stage = m[2].cast<std::vector<int>>();
+  if (region.size() != static_cast<std::size_t>(d.n_friction) || capped.size() != region.size() ||
+      stage.size() != static_cast<std::size_t>(d.n_compliances))
+    throw std::invalid_argument("mode: one region and cap per friction element, one stage per compliance");
+  dl::Mode mode;
+  for (std::size_t e = 0; e < region.size(); ++e) {
+    mode.region[e] = static_cast<signed char>(region[e]);
+    mode.capped[e] = capped[e];
+  }
+  for (std::size_t j = 0; j < stage.size(); ++j) mode.stage[j] = static_cast<signed char>(stage[j]);
+  return mode;
+}
+
+py::tuple dl_mode_tuple(const dl::Driveline& d, const dl::Mode& m) {
+  py::list region, capped, stage;
+  for (int e = 0; e < d.n_friction; ++e) {
+    region.append(static_cast<int>(m.region[e]));
+    capped.append(static_cast<bool>(m.capped[e]));
+  }
+  for (int j = 0; j < d.n_compliances; ++j) stage.append(static_cast<int>(m.stage[j]));
+  return py::make_tuple(region, capped, stage);
+}
+
+const double* dl_state(const dl::Driveline& d, const Array& y) {
+  if (y.size() != d.n_states) throw std::invalid_argument("state: expected n_states values");
+  return y.data();
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, mod) {
@@ -355,4 +664,86 @@ PYBIND11_MODULE(_core, mod) {
           py::arg("method") = static_cast<int>(MethodAuto),
           "Integrate one engagement; returns a dict with the output rows, events, stats and "
           "the CVODE flag. Releases the GIL.");
+
+  py::dict dl_kinds;
+  dl_kinds["lock_up"] = static_cast<int>(dl::EventLockUp);
+  dl_kinds["slip"] = static_cast<int>(dl::EventSlip);
+  dl_kinds["cap_on"] = static_cast<int>(dl::EventCapOn);
+  dl_kinds["cap_off"] = static_cast<int>(dl::EventCapOff);
+  dl_kinds["stage"] = static_cast<int>(dl::EventStage);
+  dl_kinds["contact"] = static_cast<int>(dl::EventContact);
+  dl_kinds["release_end"] = static_cast<int>(dl::EventReleaseEnd);
+  dl_kinds["law_change"] = static_cast<int>(dl::EventLawChange);
+  dl_kinds["washer_stick"] = static_cast<int>(dl::EventWasherStick);
+  dl_kinds["washer_slip"] = static_cast<int>(dl::EventWasherSlip);
+  mod.attr("DRIVELINE_EVENT_KINDS") = dl_kinds;
+  mod.attr("DRIVELINE_LIMITS") = py::dict(
+      py::arg("bodies") = dl::kMaxBodies, py::arg("compliances") = dl::kMaxCompliances,
+      py::arg("clutches") = dl::kMaxClutches, py::arg("washers") = dl::kMaxWashers,
+      py::arg("states") = dl::kMaxStates, py::arg("roots") = dl::kMaxRoots,
+      py::arg("signal_terms") = dl::kMaxTerms, py::arg("breaks") = kMaxDamperBreaks);
+
+  py::class_<NativeDriveline>(mod, "DrivelineModel",
+                              "Any driveline (reduced bodies, compliances, clutches, sources) as "
+                              "the native core uses it; built from Driveline.native_spec().")
+      .def(py::init(&make_driveline), py::arg("spec"))
+      .def_property_readonly("name", [](const NativeDriveline& nd) { return nd.name; })
+      .def_property_readonly("n_states", [](const NativeDriveline& nd) { return nd.d.n_states; })
+      .def_property_readonly("n_bodies", [](const NativeDriveline& nd) { return nd.d.n_bodies; })
+      .def_property_readonly("n_friction", [](const NativeDriveline& nd) { return nd.d.n_friction; })
+      .def_property_readonly("n_roots", [](const NativeDriveline& nd) { return nd.d.n_roots; })
+      .def_property_readonly("stops", [](const NativeDriveline& nd) { return nd.d.stops; })
+      .def_property_readonly("columns", [](const NativeDriveline& nd) {
+        return dl::column_names(nd.d, nd.bodies, nd.compliances, nd.clutches);
+      })
+      .def("initial_state", [](const NativeDriveline& nd) {
+        const auto y = dl::initial_state(nd.d);
+        return py::array_t<double>(y.size(), y.data());
+      })
+      .def("load", [](const NativeDriveline& nd, int e, double t) {
+        if (e < 0 || e >= nd.d.n_friction) throw std::invalid_argument("friction element out of range");
+        return nd.d.friction[static_cast<std::size_t>(e)].load(t);
+      }, py::arg("element"), py::arg("t"))
+      .def("mode_at", [](const NativeDriveline& nd, double t, const Array& y) {
+        dl::Constraints c;
+        return dl_mode_tuple(nd.d, dl::mode_at(nd.d, t, dl_state(nd.d, y), c));
+      }, py::arg("t"), py::arg("y"))
+      .def("rhs", [](const NativeDriveline& nd, const py::tuple& mode, double t, const Array& y) {
+        const dl::Mode m = dl_mode(nd, mode);
+        dl::Constraints c;
+        dl::build_constraints(nd.d, m, c);
+        std::vector<double> dy(static_cast<std::size_t>(nd.d.n_states));
+        double p[dl::kEnergies];
+        dl::rhs(nd.d, m, c, t, dl_state(nd.d, y), dy.data(), p);
+        return py::make_tuple(py::array_t<double>(dy.size(), dy.data()),
+                              py::array_t<double>(dl::kEnergies, p));
+      }, py::arg("mode"), py::arg("t"), py::arg("y"), "(dy/dt, dissipated powers) in a mode")
+      .def("linearise", [](const NativeDriveline& nd, const py::tuple& mode, double t, const Array& y) {
+        const dl::Mode m = dl_mode(nd, mode);
+        dl::Constraints c;
+        dl::build_constraints(nd.d, m, c);
+        dl::Mat A;
+        dl::Vec b;
+        dl::linearise(nd.d, m, c, t, dl_state(nd.d, y), -1, A, b);
+        const auto n = static_cast<py::ssize_t>(nd.d.n_states);
+        py::array_t<double> Aout({n, n});
+        auto a = Aout.mutable_unchecked<2>();
+        for (py::ssize_t i = 0; i < n; ++i)
+          for (py::ssize_t j = 0; j < n; ++j) a(i, j) = A(i, j);
+        return py::make_tuple(Aout, py::array_t<double>(n, b.data()));
+      }, py::arg("mode"), py::arg("t"), py::arg("y"), "(A, b): y' ~ A y + b about y")
+      .def("roots", [](const NativeDriveline& nd, const py::tuple& mode, double t, const Array& y) {
+        const dl::Mode m = dl_mode(nd, mode);
+        dl::Constraints c;
+        dl::build_constraints(nd.d, m, c);
+        std::vector<double> g(static_cast<std::size_t>(nd.d.n_roots));
+        dl::roots(nd.d, m, c, t, dl_state(nd.d, y), g.data());
+        return py::array_t<double>(g.size(), g.data());
+      }, py::arg("mode"), py::arg("t"), py::arg("y"));
+  mod.def("run_driveline", &run_driveline, py::arg("model"), py::arg("y0"), py::arg("t_out"),
+          py::arg("rtol"), py::arg("atol"), py::arg("max_steps"), py::arg("max_events"),
+          py::arg("max_step"), py::arg("max_order") = 5, py::arg("stability_limit_detection") = false,
+          py::arg("method") = static_cast<int>(MethodAuto),
+          "Integrate one engagement of any driveline; returns a dict with the output rows, events "
+          "(t, kind, element, value), stats and the flag. Releases the GIL.");
 }

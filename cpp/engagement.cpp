@@ -2,6 +2,7 @@
 
 #include "exponential_phase.hpp"
 #include "runge_kutta.hpp"
+#include "sundials_raii.hpp"
 
 #include <arkode/arkode.h>
 #include <arkode/arkode_butcher_dirk.h>
@@ -147,13 +148,6 @@ bool quiescent(const ModelData& m, const State& y) {
 
 namespace {
 
-// SUNDIALS returns its flag names as malloc'd strings for the caller to free.
-std::string take_name(char* name) {
-  std::string s = name ? name : "UNKNOWN";
-  std::free(name);
-  return s;
-}
-
 std::string flag_name(int flag) {
   if (flag == kTooManyEvents) return "TOO_MANY_EVENTS";
   if (flag == kBadInput) return "BAD_INPUT";
@@ -197,17 +191,6 @@ std::string mode_mismatch_message(const ModelData& m, const Mode& mode, double t
          "; try solver.method 'auto' or a tighter solver.rtol";
 }
 
-struct ContextDeleter { void operator()(SUNContext c) const { SUNContext_Free(&c); } };
-struct VectorDeleter { void operator()(N_Vector v) const { N_VDestroy(v); } };
-struct MatrixDeleter { void operator()(SUNMatrix A) const { SUNMatDestroy(A); } };
-struct SolverDeleter { void operator()(SUNLinearSolver s) const { SUNLinSolFree(s); } };
-struct CvodeDeleter { void operator()(void* mem) const { CVodeFree(&mem); } };
-
-void error_handler(int, const char* func, const char*, const char* msg, SUNErrCode, void* data,
-                   SUNContext) {
-  auto* last = static_cast<std::string*>(data);
-  *last = std::string(func ? func : "") + ": " + (msg ? msg : "");
-}
 
 // One integrator for the phases between switches; the run restarts one at every switch.
 class Stepper {
@@ -307,16 +290,6 @@ class BdfStepper final : public Stepper {
   std::unique_ptr<void, CvodeDeleter> mem_;
   int n_roots_ = -1;
 };
-
-// Our integrators' returns as the driver reads them (CVODE's; failures keep ARKODE's numbers).
-int driver_flag(int rk_flag) {
-  switch (rk_flag) {
-    case RkSuccess: return CV_SUCCESS;
-    case RkStopReached: return CV_TSTOP_RETURN;
-    case RkRootFound: return CV_ROOT_RETURN;
-    default: return rk_flag;
-  }
-}
 
 // The model as the explicit integrator sees it: the 14 states and the two dissipated
 // energies, integrated together.

@@ -1,0 +1,638 @@
+#include "driveline_engagement.hpp"
+
+#include "exponential_phase.hpp"
+#include "runge_kutta.hpp"
+#include "sundials_raii.hpp"
+
+#include <arkode/arkode.h>
+#include <arkode/arkode_butcher_erk.h>
+#include <sundials/sundials_logger.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <stdexcept>
+
+namespace clutchjudder {
+namespace dl {
+
+std::vector<double> initial_state(const Driveline& d) {
+  std::vector<double> y(static_cast<std::size_t>(d.n_states), 0.0);
+  for (int b = 0; b < d.n_bodies; ++b) y[static_cast<std::size_t>(b)] = d.initial_speed[b];
+  for (int j = 0; j < d.n_compliances; ++j)
+    y[static_cast<std::size_t>(d.n_bodies + j)] = d.initial_twist[static_cast<std::size_t>(j)];
+  return y;
+}
+
+namespace {
+
+// What every integrator sees: the driveline, the mode and its constraints, the shifts of the
+// switching functions (model.hpp: root_shifts), and the one forced element of a forced phase.
+struct User {
+  const Driveline* d = nullptr;
+  Mode mode;
+  Constraints cons;
+  std::array<double, kMaxRoots> shift{};
+  int forced = -1;
+  void shifted(double* g) const {
+    for (int r = 0; r < d->n_roots; ++r) g[r] += shift[r];
+  }
+};
+
+class Stepper {
+ public:
+  virtual ~Stepper() = default;
+  virtual void configure(const RunOptions& opt) = 0;
+  virtual int restart(double t, const double* y, const double* q) = 0;
+  virtual int advance(double tout, double tstop, long budget, double& t_ret) = 0;
+  virtual void read(double* y, double* q) = 0;
+  virtual const int* root_info() = 0;
+  virtual void collect(SolverStats& s) = 0;
+  virtual std::string flag_name(int flag) const = 0;
+  virtual std::string failure_message(int) const { return ""; }
+};
+
+// The padding states of a fixed-size bucket are zero and stay zero; they dilute the weighted
+// RMS error norm, so the tolerances are divided by sqrt(size / used) to keep its meaning.
+double dilution(int size, int used) { return std::sqrt(static_cast<double>(size) / used); }
+
+template <int N>
+struct ErkSystem {
+  using V = Eigen::Matrix<double, N + kEnergies, 1>;
+  const User* u;
+  bool rhs(double t, const V& y, V& dy) const {
+    dy.setZero();
+    dl::rhs(*u->d, u->mode, u->cons, t, y.data(), dy.data(), dy.data() + N);
+    return dy.allFinite();
+  }
+  void roots(double t, const V& y, double* g) const {
+    dl::roots(*u->d, u->mode, u->cons, t, y.data(), g);
+    u->shifted(g);
+  }
+  void root_sides(int* side) const { dl::root_sides(*u->d, u->mode, side); }
+  void stiff_rhs(double, const V&, V& dy) const { dy.setZero(); }  // no IMEX here
+  void stiff_solve(double, double, const V& z, V& y) const { y = z; }
+};
+
+template <int N>
+class ErkStepper final : public Stepper {
+ public:
+  using V = typename ErkSystem<N>::V;
+  explicit ErkStepper(User* u) : sys_{u}, verner_{&explicit_tableau(ARKODE_VERNER_13_7_8), nullptr}, rk_(verner_, sys_) {}
+  void configure(const RunOptions& opt) override {
+    const double f = dilution(N + kEnergies, sys_.u->d->n_states + kEnergies);
+    rk_.set_tolerances(opt.rtol / f, opt.atol / f, opt.max_step);
+    rk_.set_root_count(sys_.u->d->n_roots);
+  }
+  int restart(double t, const double* y, const double* q) override {
+    V v = V::Zero();
+    std::copy(y, y + sys_.u->d->n_states, v.data());
+    for (int k = 0; k < kEnergies; ++k) v[N + k] = q[k];
+    return rk_.restart(t, v);
+  }
+  int advance(double tout, double tstop, long budget, double& t_ret) override {
+    return driver_flag(rk_.advance(tout, tstop, std::max(1L, budget), t_ret));
+  }
+  void read(double* y, double* q) override {
+    const V& v = rk_.read();
+    std::copy(v.data(), v.data() + sys_.u->d->n_states, y);
+    for (int k = 0; k < kEnergies; ++k) q[k] = v[N + k];
+  }
+  const int* root_info() override { return rk_.root_info().data(); }
+  void collect(SolverStats& s) override {
+    const RkCounters& c = rk_.counters();
+    s.steps += c.steps;
+    s.explicit_steps += c.steps;
+    s.rhs_evals += c.rhs_evals;
+    s.err_test_fails += c.error_test_fails;
+    s.root_evals += c.root_evals;
+    if (c.last_step > 0) s.last_step = c.last_step;
+  }
+  std::string flag_name(int flag) const override { return take_name(ARKodeGetReturnFlagName(flag)); }
+  std::string failure_message(int flag) const override {
+    switch (flag) {
+      case RkTooMuchWork: return "Runge-Kutta: the step budget (solver.max_steps) ran out";
+      case RkErrorFailure: return "Runge-Kutta: repeated error test failures or a step too small for the time";
+      case RkRepeatedRhsError: return "Runge-Kutta: the right-hand side kept giving non-finite values";
+      default: return "";
+    }
+  }
+
+ private:
+  ErkSystem<N> sys_;
+  RkMethod verner_;
+  RungeKutta<N + kEnergies, ErkSystem<N>, kMaxRoots> rk_;
+};
+
+template <int N>
+struct ExponentialSystem {
+  using Matrix = Eigen::Matrix<double, N, N>;
+  using Offset = Eigen::Matrix<double, N, 1>;
+  const User* u;
+  bool forced_phase = false;
+  mutable Offset direction_ = Offset::Zero(), argument_ = Offset::Zero();
+  mutable double band_reference_ = 0.0;
+  void linear_part(double t, Matrix& A, Offset& b) const {
+    const Driveline& d = *u->d;
+    const int n = d.n_states;
+    Mat Ad;
+    Vec bd, dir, arg;
+    linearise(d, u->mode, u->cons, t, nullptr, forced_phase ? u->forced : -1, Ad, bd, &dir, &arg,
+              &band_reference_);
+    A.setZero();
+    b.setZero();
+    A.topLeftCorner(n, n) = Ad;
+    b.head(n) = bd;
+    direction_.setZero();
+    argument_.setZero();
+    if (forced_phase) {
+      direction_.head(n) = dir;
+      argument_.head(n) = arg;
+    }
+  }
+  void forcing_direction(Offset& d) const { d = direction_; }
+  void forcing_argument(Offset& e) const { e = argument_; }
+  double load(double t) const {
+    for (int i = 0; i < kLoads; ++i)
+      if (load_t_[i] == t) return load_[i];
+    const int i = next_load_;
+    next_load_ = (next_load_ + 1) % kLoads;
+    load_[i] = u->d->friction[static_cast<std::size_t>(u->forced)].load(t);
+    load_t_[i] = t;
+    return load_[i];
+  }
+  void forget_load() { load_t_.fill(std::numeric_limits<double>::quiet_NaN()); }
+  void forcing(double fn, double w, double& m, double& dm_dw) const {
+    const Friction& fe = u->d->friction[static_cast<std::size_t>(u->forced)];
+    m = friction_torque(fe, u->mode.region[u->forced], u->mode.capped[u->forced], w, fn, &dm_dw) -
+        band_reference_ * w;
+    dm_dw -= band_reference_;
+  }
+  void roots(double t, const double* y, double* g) const {
+    dl::roots(*u->d, u->mode, u->cons, t, y, g);
+    u->shifted(g);
+  }
+  void root_sides(int* side) const { dl::root_sides(*u->d, u->mode, side); }
+  void power(double t, const double* y, double* p) const {
+    std::array<double, kMaxStates> dy;
+    dl::rhs(*u->d, u->mode, u->cons, t, y, dy.data(), p);
+  }
+  // Angular momentum, sum J w, where nothing external acts and every ratio is 1.
+  void invariant(Offset& c) const {
+    c.setZero();
+    if (!u->d->conserves_momentum) return;
+    for (int b = 0; b < u->d->n_bodies; ++b) c[b] = u->d->inertia[b];
+  }
+  static constexpr int kLoads = 8;
+  mutable std::array<double, kLoads> load_t_{}, load_{};
+  mutable int next_load_ = 0;
+};
+
+template <int N, int NU>
+class ExponentialStepper final : public Stepper {
+ public:
+  explicit ExponentialStepper(User* u) : sys_{u, NU > 0}, phase_(sys_) { sys_.forget_load(); }
+  void configure(const RunOptions& opt) override {
+    const Driveline& d = *sys_.u->d;
+    const double f = dilution(N, d.n_states);
+    phase_.set_max_step(d.fastest, opt.max_step);
+    phase_.set_tolerances(opt.rtol / f, opt.atol / f);
+    phase_.set_root_count(d.n_roots);
+  }
+  int restart(double t, const double* y, const double* q) override {
+    sys_.forget_load();
+    std::array<double, N> v{};
+    std::copy(y, y + sys_.u->d->n_states, v.begin());
+    return phase_.restart(t, v.data(), q);
+  }
+  int advance(double tout, double tstop, long budget, double& t_ret) override {
+    return driver_flag(phase_.advance(tout, tstop, std::max(1L, budget), t_ret));
+  }
+  void read(double* y, double* q) override {
+    std::array<double, N> v{};
+    phase_.read(v.data(), q);
+    std::copy(v.begin(), v.begin() + sys_.u->d->n_states, y);
+  }
+  const int* root_info() override { return phase_.root_info().data(); }
+  void collect(SolverStats& s) override {
+    const RkCounters& c = phase_.counters();
+    s.steps += c.steps;
+    s.exponential_steps += c.steps;
+    s.err_test_fails += c.error_test_fails;
+    s.root_evals += c.root_evals;
+    s.jac_evals += 1;
+    s.exponentials += phase_.exponentials();
+    if (c.last_step > 0) s.last_step = c.last_step;
+  }
+  std::string flag_name(int flag) const override { return take_name(ARKodeGetReturnFlagName(flag)); }
+  std::string failure_message(int flag) const override {
+    switch (flag) {
+      case RkTooMuchWork: return "exponential integrator: the step budget (solver.max_steps) ran out";
+      case RkErrorFailure:
+        return "exponential integrator: the matrix exponential is not finite, or the friction "
+               "collocation failed down to a step too small for the time";
+      case RkRepeatedRhsError: return "exponential integrator: the linear part is not finite";
+      default: return "";
+    }
+  }
+
+ private:
+  ExponentialSystem<N> sys_;
+  ExponentialPhase<N, kEnergies, ExponentialSystem<N>, kMaxRoots, NU> phase_;
+};
+
+int rhs_cb(sunrealtype t, N_Vector y, N_Vector ydot, void* data) {
+  const auto* u = static_cast<const User*>(data);
+  double* dy = N_VGetArrayPointer(ydot);
+  dl::rhs(*u->d, u->mode, u->cons, t, N_VGetArrayPointer(y), dy);
+  for (int i = 0; i < u->d->n_states; ++i)
+    if (!std::isfinite(dy[i])) return 1;
+  return 0;
+}
+
+int jac_cb(sunrealtype t, N_Vector y, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
+  const auto* u = static_cast<const User*>(data);
+  const int n = u->d->n_states;
+  Mat A;
+  Vec b;
+  linearise(*u->d, u->mode, u->cons, t, N_VGetArrayPointer(y), -1, A, b);
+  Eigen::Map<Eigen::MatrixXd> Jm(SUNDenseMatrix_Data(J), n, n);
+  Jm = A;
+  return 0;
+}
+
+int quad_cb(sunrealtype t, N_Vector y, N_Vector qdot, void* data) {
+  const auto* u = static_cast<const User*>(data);
+  std::array<double, kMaxStates> dy;
+  dl::rhs(*u->d, u->mode, u->cons, t, N_VGetArrayPointer(y), dy.data(), N_VGetArrayPointer(qdot));
+  return 0;
+}
+
+int roots_cb(sunrealtype t, N_Vector y, sunrealtype* g, void* data) {
+  const auto* u = static_cast<const User*>(data);
+  dl::roots(*u->d, u->mode, u->cons, t, N_VGetArrayPointer(y), g);
+  u->shifted(g);
+  return 0;
+}
+
+// CVODES BDF with the analytic Jacobian, sized for the driveline (built when the size changes).
+class BdfStepper final : public Stepper {
+ public:
+  BdfStepper(SUNContext c, User* u, int n) : u_(u), n_(n) {
+    y_.reset(N_VNew_Serial(n, c));
+    q_.reset(N_VNew_Serial(kEnergies, c));
+    A_.reset(SUNDenseMatrix(n, n, c));
+    LS_.reset(SUNLinSol_Dense(y_.get(), A_.get(), c));
+    mem_.reset(CVodeCreate(CV_BDF, c));
+    if (!y_ || !q_ || !A_ || !LS_ || !mem_) throw std::runtime_error("SUNDIALS allocation failed");
+    N_VConst(0.0, y_.get());
+    N_VConst(0.0, q_.get());
+    void* m = mem_.get();
+    int flag = CVodeInit(m, rhs_cb, 0.0, y_.get());
+    if (flag == 0) flag = CVodeQuadInit(m, quad_cb, q_.get());
+    if (flag == 0) flag = CVodeSetLinearSolver(m, LS_.get(), A_.get());
+    if (flag == 0) flag = CVodeSetJacFn(m, jac_cb);
+    if (flag == 0) flag = CVodeSetUserData(m, u);
+    if (flag == 0) flag = CVodeSetNoInactiveRootWarn(m);
+    if (flag != 0) throw std::runtime_error("CVODE set-up failed");
+  }
+  int size() const { return n_; }
+  void configure(const RunOptions& opt) override {
+    void* m = mem_.get();
+    CVodeReInit(m, 0.0, y_.get());
+    if (u_->d->n_roots != n_roots_) {
+      CVodeRootInit(m, u_->d->n_roots, roots_cb);
+      n_roots_ = u_->d->n_roots;
+    }
+    CVodeSStolerances(m, opt.rtol, opt.atol);
+    CVodeQuadSStolerances(m, opt.rtol, opt.atol);
+    CVodeSetQuadErrCon(m, SUNFALSE);
+    CVodeSetMaxStep(m, opt.max_step > 0 ? opt.max_step : 0.0);
+    CVodeSetMaxOrd(m, opt.max_order);
+    CVodeSetStabLimDet(m, opt.stability_limit_detection ? SUNTRUE : SUNFALSE);
+  }
+  int restart(double t, const double* y, const double* q) override {
+    std::copy(y, y + n_, N_VGetArrayPointer(y_.get()));
+    std::copy(q, q + kEnergies, N_VGetArrayPointer(q_.get()));
+    int flag = CVodeReInit(mem_.get(), t, y_.get());
+    if (flag == 0) flag = CVodeQuadReInit(mem_.get(), q_.get());
+    return flag;
+  }
+  int advance(double tout, double tstop, long budget, double& t_ret) override {
+    CVodeSetStopTime(mem_.get(), tstop);
+    CVodeSetMaxNumSteps(mem_.get(), std::max(1L, budget));
+    const int flag = CVode(mem_.get(), tout, y_.get(), &t_ret, CV_NORMAL);
+    if (flag >= 0) {
+      double tq = t_ret;
+      CVodeGetQuad(mem_.get(), &tq, q_.get());
+    }
+    return flag;
+  }
+  void read(double* y, double* q) override {
+    std::copy(N_VGetArrayPointer(y_.get()), N_VGetArrayPointer(y_.get()) + n_, y);
+    std::copy(N_VGetArrayPointer(q_.get()), N_VGetArrayPointer(q_.get()) + kEnergies, q);
+  }
+  const int* root_info() override {
+    CVodeGetRootInfo(mem_.get(), info_.data());
+    return info_.data();
+  }
+  void collect(SolverStats& s) override {
+    void* m = mem_.get();
+    long v = 0;
+    CVodeGetNumSteps(m, &v); s.steps += v;
+    CVodeGetNumRhsEvals(m, &v); s.rhs_evals += v;
+    CVodeGetNumJacEvals(m, &v); s.jac_evals += v;
+    CVodeGetNumLinSolvSetups(m, &v); s.lin_setups += v;
+    CVodeGetNumErrTestFails(m, &v); s.err_test_fails += v;
+    CVodeGetNumNonlinSolvIters(m, &v); s.nonlin_iters += v;
+    CVodeGetNumNonlinSolvConvFails(m, &v); s.nonlin_conv_fails += v;
+    CVodeGetNumGEvals(m, &v); s.root_evals += v;
+    double h = 0.0;
+    CVodeGetLastStep(m, &h);
+    if (h > 0) s.last_step = h;
+  }
+  std::string flag_name(int flag) const override { return take_name(CVodeGetReturnFlagName(flag)); }
+
+ private:
+  User* u_;
+  int n_;
+  VectorPtr y_, q_;
+  MatrixPtr A_;
+  SolverPtr LS_;
+  CvodePtr mem_;
+  int n_roots_ = -1;
+  std::array<int, kMaxRoots> info_{};
+};
+
+// The steppers of one fixed size (16, 32 or 64 states, the driveline's padded up).
+struct Bucket {
+  virtual ~Bucket() = default;
+  virtual Stepper* erk() = 0;
+  virtual Stepper* exact() = 0;
+  virtual Stepper* forced() = 0;
+};
+
+template <int N>
+struct BucketOf final : Bucket {
+  explicit BucketOf(User* u) : erk_(u), exact_(u), forced_(u) {}
+  Stepper* erk() override { return &erk_; }
+  Stepper* exact() override { return &exact_; }
+  Stepper* forced() override { return &forced_; }
+  ErkStepper<N> erk_;
+  ExponentialStepper<N, 0> exact_;
+  ExponentialStepper<N, 5> forced_;
+};
+
+std::string number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", x);
+  return buf;
+}
+
+}  // namespace
+
+struct Engagement::Impl {
+  std::string last_message;
+  ContextPtr ctx;
+  User user;
+  std::unique_ptr<Bucket> buckets[3];  // 16, 32, 64 states
+  std::unique_ptr<BdfStepper> bdf;
+
+  Impl() {
+    SUNContext c = nullptr;
+    if (SUNContext_Create(SUN_COMM_NULL, &c) != 0 || !c) throw std::runtime_error("SUNContext_Create failed");
+    ctx.reset(c);
+    SUNContext_ClearErrHandlers(c);
+    SUNContext_PushErrHandler(c, error_handler, &last_message);
+    SUNLogger logger = nullptr;
+    if (SUNContext_GetLogger(c, &logger) == 0 && logger) SUNLogger_SetWarningFile(logger, nullptr);
+  }
+
+  Bucket& bucket(int n_states) {
+    const int i = n_states <= 16 ? 0 : (n_states <= 32 ? 1 : 2);
+    if (!buckets[i]) {
+      if (i == 0) buckets[i] = std::make_unique<BucketOf<16>>(&user);
+      else if (i == 1) buckets[i] = std::make_unique<BucketOf<32>>(&user);
+      else buckets[i] = std::make_unique<BucketOf<64>>(&user);
+    }
+    return *buckets[i];
+  }
+
+  Stepper* stepper_for(const Driveline& d, double t, int method) {
+    if (method == MethodBdf) {
+      if (!bdf || bdf->size() != d.n_states) bdf = std::make_unique<BdfStepper>(ctx.get(), &user, d.n_states);
+      return bdf.get();
+    }
+    Bucket& b = bucket(d.n_states);
+    if (method != MethodAuto) return b.erk();
+    const int kind = phase_kind(d, user.mode, t, &user.forced);
+    return kind == 0 ? b.exact() : (kind == 1 ? b.forced() : b.erk());
+  }
+};
+
+Engagement::Engagement() : impl_(std::make_unique<Impl>()) {}
+Engagement::~Engagement() = default;
+
+namespace {
+
+void record_changes(const Driveline& d, const Mode& before, const Mode& after, double t,
+                    std::vector<Event>& events) {
+  for (int e = 0; e < d.n_friction; ++e) {
+    if (before.region[e] != after.region[e]) {
+      const bool lock = after.region[e] == Stuck || after.region[e] == Band;
+      if (d.friction[static_cast<std::size_t>(e)].clutch) {
+        events.push_back({t, lock ? EventLockUp : EventSlip, e, after.region[e]});
+      } else {
+        int j = 0;
+        while (j < d.n_compliances && d.compliances[static_cast<std::size_t>(j)].washer != e) ++j;
+        events.push_back({t, lock ? EventWasherStick : EventWasherSlip, j, after.region[e]});
+      }
+    }
+    if (before.capped[e] != after.capped[e])
+      events.push_back({t, after.capped[e] ? EventCapOn : EventCapOff, e, 0});
+  }
+  for (int j = 0; j < d.n_compliances; ++j)
+    if (before.stage[j] != after.stage[j]) events.push_back({t, EventStage, j, after.stage[j]});
+}
+
+std::string mismatch_message(const Driveline& d, int r, double t) {
+  std::string what;
+  if (r < kRootsPerFriction * d.n_friction) {
+    const int e = r / kRootsPerFriction, i = r % kRootsPerFriction;
+    const char* kinds[] = {"slip", "slip or holding torque", "torque cap", "mu"};
+    what = std::string("the ") + kinds[i] + " of friction element " + std::to_string(e);
+  } else {
+    int j = 0;
+    while (j + 1 <= d.n_compliances && d.break_root[j + 1] <= r) ++j;
+    what = "the twist of compliance " + std::to_string(j);
+  }
+  return "the integrator missed a switch: at t = " + number(t) + " s " + what +
+         " is on the other side of its switching surface; try solver.method 'auto' or a tighter solver.rtol";
+}
+
+}  // namespace
+
+Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& opt, const double* t_out,
+                       int n_out, double* out) {
+  Status st;
+  Impl& I = *impl_;
+  I.last_message.clear();
+  I.user.d = &d;
+  int row = 0;
+  Stepper* active = nullptr;
+  const int n_cols = column_count(d);
+  auto fail = [&](int flag, double t, const std::string& why = std::string()) {
+    st.flag = flag;
+    st.flag_name = flag == kTooManyEvents ? "TOO_MANY_EVENTS"
+                   : flag == kBadInput    ? "BAD_INPUT"
+                   : flag == kNegativeFriction ? "NEGATIVE_FRICTION"
+                   : flag == kModeMismatch ? "MODE_MISMATCH"
+                   : active ? active->flag_name(flag) : "UNKNOWN";
+    st.message = !why.empty() ? why
+                 : flag == kTooManyEvents
+                     ? "more switching events than solver.max_events (" + std::to_string(opt.max_events) +
+                           "): the modes chatter, or the limit is too low for this run"
+                 : I.last_message.empty() && active ? active->failure_message(flag) : I.last_message;
+    st.t_reached = t;
+    st.rows_filled = row;
+    return st;
+  };
+  if (n_out < 1) return fail(kBadInput, 0.0, "no output times");
+  for (int k = 1; k < n_out; ++k)
+    if (!(t_out[k] > t_out[k - 1])) return fail(kBadInput, t_out[0], "output times must increase");
+
+  double t = t_out[0];
+  const double t_final = t_out[n_out - 1];
+  std::array<double, kMaxStates> y{};
+  std::copy(y0, y0 + d.n_states, y.begin());
+  double q[kEnergies] = {0.0, 0.0, 0.0};
+  User& U = I.user;
+  U.mode = mode_at(d, t, y.data(), U.cons);
+
+  auto restart = [&]() {
+    if (active) active->collect(st.stats);
+    active = I.stepper_for(d, t, opt.method);
+    active->configure(opt);
+    root_shifts(d, U.mode, y.data(), U.shift.data());
+    return active->restart(t, y.data(), q);
+  };
+  int flag = restart();
+  if (flag != 0) return fail(flag, t);
+
+  std::size_t next_stop = 0;
+  while (next_stop < d.stops.size() && d.stops[next_stop] <= t) ++next_stop;
+  for (int e = 0; e < d.n_clutches; ++e) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    if (fe.normal == NormalCushion && fe.contact_time == t) st.events.push_back({t, EventContact, e, 0});
+  }
+
+  long roots_found = 0;
+  std::array<bool, kMaxFriction> candidates{};
+  while (true) {
+    const int disagrees = mode_disagreement(d, U.mode, U.cons, U.shift.data(), t, y.data());
+    if (disagrees >= 0) {
+      active->collect(st.stats);
+      active = nullptr;
+      return fail(kModeMismatch, t, mismatch_message(d, disagrees, t));
+    }
+    while (row < n_out && t_out[row] <= t) {
+      observe(d, U.mode, U.cons, t_out[row], y.data(), q, out + static_cast<long>(row) * n_cols);
+      ++row;
+    }
+    if (row == n_out) break;
+
+    const double t_stop = next_stop < d.stops.size() ? std::min(d.stops[next_stop], t_final) : t_final;
+    double t_ret = t;
+    flag = active->advance(t_out[row], t_stop, opt.max_steps - st.stats.steps, t_ret);
+    if (flag < 0) {
+      active->collect(st.stats);
+      active->read(y.data(), q);
+      return fail(flag, t_ret);
+    }
+    t = t_ret;
+    active->read(y.data(), q);
+    if (flag == CV_SUCCESS) continue;
+    const Mode before = U.mode;
+    if (flag == CV_TSTOP_RETURN) {
+      if (next_stop < d.stops.size() && t >= d.stops[next_stop]) {
+        bool named = false;
+        for (int e = 0; e < d.n_clutches; ++e) {
+          const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+          if (fe.normal != NormalCushion) continue;
+          if (fe.contact_time == d.stops[next_stop]) { st.events.push_back({t, EventContact, e, 0}); named = true; }
+          if (fe.release_time == d.stops[next_stop]) { st.events.push_back({t, EventReleaseEnd, e, 0}); named = true; }
+        }
+        if (!named) st.events.push_back({t, EventLawChange, -1, 0});
+        ++next_stop;
+        // A load or a torque may jump here: the caps and the stuck set follow it.
+        std::array<double, kMaxRoots> g{};
+        roots(d, U.mode, U.cons, t, y.data(), g.data());
+        for (int e = 0; e < d.n_friction; ++e) {
+          const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+          if (fe.clutch && std::isfinite(fe.torque_cap)) U.mode.capped[e] = g[kRootsPerFriction * e + 2] > 0.0;
+        }
+        candidates.fill(false);
+        resolve_stuck(d, t, y.data(), U.mode, U.cons, candidates);
+      } else if (t < t_final) {
+        continue;
+      }
+    } else if (flag == CV_ROOT_RETURN) {
+      const int* info = active->root_info();
+      candidates.fill(false);
+      bool resolve = false;
+      for (int r = 0; r < d.n_roots; ++r) {
+        const int dir = info[r];
+        if (dir == 0) continue;
+        if (r < kRootsPerFriction * d.n_friction) {
+          const int e = r / kRootsPerFriction, i = r % kRootsPerFriction;
+          const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+          if (i == 3) {
+            active->collect(st.stats);
+            const double v = fe.radius * fe.scale * std::fabs(y[fe.a] - fe.ratio * y[fe.b]);
+            return fail(kNegativeFriction, t,
+                        "clutch " + std::to_string(e) +
+                            ": the lining's coefficient of friction mu(v) reaches 0 at the slip speed v = " +
+                            number(v) + " m/s and is negative beyond: the lining's law must be >= 0 over "
+                                        "the slip speeds the engagement reaches");
+          }
+          if (i == 2) {
+            U.mode.capped[e] = dir > 0;
+          } else if (fe.exact) {
+            // i = 0: a slip reached zero; i = 1: a holding torque reached its capacity
+            if (i == 0) candidates[e] = true;
+            resolve = true;
+          } else {
+            const bool into_band = (i == 0) == (dir < 0);
+            U.mode.region[e] = into_band ? Band : (i == 0 ? SlipPositive : SlipNegative);
+          }
+        } else {
+          int j = 0;
+          while (j + 1 <= d.n_compliances && d.break_root[j + 1] <= r) ++j;
+          const int k = r - d.break_root[j];
+          U.mode.stage[j] = static_cast<signed char>(k + (dir > 0 ? 1 : 0));
+        }
+      }
+      // Several switches at one instant are settled together: the stuck set is chosen once,
+      // from the torque balance of every locked group (resolve_stuck).
+      if (resolve) resolve_stuck(d, t, y.data(), U.mode, U.cons, candidates);
+      else build_constraints(d, U.mode, U.cons);
+      ++roots_found;
+    }
+    record_changes(d, before, U.mode, t, st.events);
+    if (static_cast<long>(st.events.size()) > opt.max_events || roots_found > 2 * opt.max_events) {
+      active->collect(st.stats);
+      return fail(kTooManyEvents, t);
+    }
+    ++st.stats.restarts;
+    flag = restart();
+    if (flag != 0) return fail(flag, t);
+  }
+  active->collect(st.stats);
+  st.t_reached = t;
+  st.rows_filled = row;
+  return st;
+}
+
+}  // namespace dl
+}  // namespace clutchjudder

@@ -1,0 +1,643 @@
+// The general driveline's physics (driveline_model.hpp; derivation in docs/drivelines.md).
+#include "driveline_model.hpp"
+
+#include <Eigen/QR>
+#include <algorithm>
+#include <numeric>
+#include <stdexcept>
+
+namespace clutchjudder {
+namespace dl {
+
+namespace {
+
+double slip_of(const Element& e, const double* y) { return y[e.a] - e.ratio * y[e.b]; }
+
+void need(bool ok, const std::string& what) {
+  if (!ok) throw std::invalid_argument(what);
+}
+
+// Largest |F| a signal reaches, sampled at its breakpoints and between them [N].
+double signal_scale(const Signal& s) {
+  std::vector<double> t;
+  s.breakpoints(t);
+  t.push_back(0.0);
+  const double end = *std::max_element(t.begin(), t.end()) + 1.0;
+  for (int i = 0; i <= 256; ++i) t.push_back(end * i / 256.0);
+  double m = 0.0;
+  for (double x : t) m = std::max(m, std::fabs(s.eval(x)));
+  return m;
+}
+
+}  // namespace
+
+void Driveline::finalize() {
+  need(n_bodies >= 2 && n_bodies <= kMaxBodies, "between 2 and 32 bodies are allowed");
+  n_compliances = static_cast<int>(compliances.size());
+  need(n_compliances <= kMaxCompliances, "at most 64 compliances are allowed");
+  // The clutches come first among the friction elements; the washers are added here.
+  friction.resize(static_cast<std::size_t>(n_clutches));
+  need(n_clutches <= kMaxClutches, "at most 8 clutches are allowed");
+  for (int j = 0; j < n_compliances; ++j) {
+    Compliance& c = compliances[static_cast<std::size_t>(j)];
+    need(c.a >= 0 && c.a < n_bodies && c.b >= 0 && c.b < n_bodies && c.a != c.b,
+         "a compliance must join two different bodies");
+    c.spring.prepare();
+    c.washer = -1;
+    if (c.hysteresis > 0.0) {
+      Friction w;
+      w.a = c.a;
+      w.b = c.b;
+      w.ratio = c.ratio;
+      w.clutch = false;
+      w.scale = std::fabs(c.scale);
+      w.exact = true;
+      w.normal = NormalConstant;
+      w.constant_torque = c.hysteresis;
+      w.torque_cap = std::numeric_limits<double>::infinity();
+      c.washer = static_cast<int>(friction.size());
+      friction.push_back(w);
+    }
+  }
+  n_friction = static_cast<int>(friction.size());
+  need(n_friction - n_clutches <= kMaxWashers, "at most 16 hysteresis washers are allowed");
+  for (int b = 0; b < n_bodies; ++b) {
+    need(inertia[b] > 0.0 && std::isfinite(inertia[b]), "every body needs a positive inertia");
+    inv_inertia[b] = 1.0 / inertia[b];
+  }
+  stops.clear();
+  for (Friction& e : friction) {
+    need(e.a >= 0 && e.a < n_bodies && e.b >= 0 && e.b < n_bodies && e.a != e.b,
+         "a clutch must join two different bodies");
+    e.scale = std::fabs(e.scale);
+    need(e.scale > 0.0, "a clutch's scale must be > 0");
+    e.band_reduced = e.band_speed / e.scale;
+    double mu, dmu;
+    if (e.clutch) {
+      e.law.eval(0.0, mu, dmu);
+      e.mu_zero = mu;
+      e.law.eval(e.radius * e.band_speed, mu, dmu);
+      e.mu_edge = mu + (e.static_peak - 1.0) * e.mu_zero;
+    }
+    double force_scale = 1.0;
+    if (e.normal == NormalCushion) {
+      e.cushion.prepare();
+      e.release.prepare();
+      const double target = (e.plate_travel - e.cushion_travel) / e.plate_travel;
+      double lo = 0.0, hi = 1.0;
+      if (e.release(0.0) >= target) {
+        e.contact_time = 0.0;
+      } else {
+        for (int it = 0; it < 200 && hi - lo > 1e-16; ++it) {
+          const double mid = 0.5 * (lo + hi);
+          if (e.release(mid) >= target) hi = mid; else lo = mid;
+        }
+        e.contact_time = hi * e.release_time;
+      }
+      stops.push_back(e.contact_time);
+      stops.push_back(e.release_time);
+      force_scale = e.max_clamp_load;
+    } else if (e.normal == NormalSignal) {
+      e.signal.breakpoints(stops);
+      force_scale = std::max(1.0, signal_scale(e.signal));
+    }
+    if (std::isfinite(e.torque_cap)) e.torque_scale = e.torque_cap;
+    else if (e.clutch) e.torque_scale = std::max(1.0, e.faces * e.radius * std::fabs(e.mu_zero) * force_scale);
+    else e.torque_scale = std::max(1.0, e.constant_torque);
+  }
+  for (const Source& s : sources) {
+    need(s.body >= 0 && s.body < n_bodies, "a torque source must act on a body of the driveline");
+    s.torque.breakpoints(stops);
+    s.throttle_signal.breakpoints(stops);
+  }
+  std::sort(stops.begin(), stops.end());
+  stops.erase(std::unique(stops.begin(), stops.end()), stops.end());
+  need(static_cast<int>(stops.size()) <= kMaxStops, "at most 4096 breakpoints in the signals");
+
+  // Anchors: the bodies joined by compliances form sets; each set's first body carries an
+  // absolute angle, the others are reached through the compliances (a spanning forest).
+  anchor.fill(-1);
+  via.fill(-1);
+  from.fill(-1);
+  std::array<bool, kMaxBodies> seen{};
+  int order = 0;
+  n_anchors = 0;
+  for (int root = 0; root < n_bodies; ++root) {
+    if (seen[root]) continue;
+    seen[root] = true;
+    anchor[root] = n_anchors++;
+    angle_order[order++] = root;
+    for (int head = order - 1; head < order; ++head) {
+      const int body = angle_order[head];
+      for (int j = 0; j < n_compliances; ++j) {
+        const Compliance& c = compliances[static_cast<std::size_t>(j)];
+        const int other = c.a == body ? c.b : (c.b == body ? c.a : -1);
+        if (other < 0 || seen[other]) continue;
+        seen[other] = true;
+        via[other] = j;
+        from[other] = body;
+        angle_order[order++] = other;
+      }
+    }
+  }
+  n_states = n_bodies + n_compliances + n_anchors;
+  need(n_states <= kMaxStates, "at most 64 states (bodies + compliances + anchors) are allowed");
+  initial_twist.resize(static_cast<std::size_t>(n_compliances), 0.0);
+
+  n_roots = kRootsPerFriction * n_friction;
+  for (int j = 0; j < n_compliances; ++j) {
+    break_root[j] = n_roots;
+    n_roots += compliances[static_cast<std::size_t>(j)].spring.n_breaks;
+  }
+  break_root[n_compliances] = n_roots;
+  need(n_roots <= kMaxRoots, "at most 160 switching surfaces (4 per clutch or washer, one per "
+                             "spring break) are allowed");
+
+  conserves_momentum = sources.empty();
+  for (int b = 0; b < n_bodies; ++b) conserves_momentum = conserves_momentum && ground_damping[b] == 0.0;
+  for (const Compliance& c : compliances) conserves_momentum = conserves_momentum && c.ratio == 1.0;
+  for (const Friction& e : friction) conserves_momentum = conserves_momentum && e.ratio == 1.0;
+
+  double w2 = 0.0;
+  for (const Compliance& c : compliances) {
+    double k = 0.0;
+    for (int s = 0; s <= c.spring.n_breaks; ++s) k = std::fmax(k, c.spring.stiffness[s]);
+    w2 = std::fmax(w2, k * (inv_inertia[c.a] + c.ratio * c.ratio * inv_inertia[c.b]));
+  }
+  fastest = std::sqrt(w2);
+}
+
+void build_constraints(const Driveline& d, const Mode& mode, Constraints& c) {
+  c.k = 0;
+  for (int e = 0; e < d.n_friction; ++e)
+    if (mode.region[e] == Stuck) c.element[c.k++] = e;
+  const int n = d.n_bodies, k = c.k;
+  c.P.setZero(n, n);
+  for (int b = 0; b < n; ++b) c.P(b, b) = d.inv_inertia[b];
+  if (k == 0) {
+    c.H.resize(0, 0);
+    return;
+  }
+  // C J^-1 C^T, each row of C being e_a - n e_b.
+  FrictionMat M = FrictionMat::Zero(k, k);
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxFriction, kMaxBodies> CJ =
+      Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxFriction, kMaxBodies>::Zero(k, n);
+  for (int i = 0; i < k; ++i) {
+    const Friction& e = d.friction[static_cast<std::size_t>(c.element[i])];
+    CJ(i, e.a) += d.inv_inertia[e.a];
+    CJ(i, e.b) -= e.ratio * d.inv_inertia[e.b];
+  }
+  for (int i = 0; i < k; ++i)
+    for (int j = 0; j < k; ++j) {
+      const Friction& e = d.friction[static_cast<std::size_t>(c.element[j])];
+      M(i, j) = CJ(i, e.a) - e.ratio * CJ(i, e.b);
+    }
+  // Redundant locks (a rigid loop of stuck elements) make M singular: the pseudo-inverse
+  // gives the least-norm holding torques, and the constrained motion is still exact.
+  Eigen::CompleteOrthogonalDecomposition<FrictionMat> cod(M);
+  c.H = cod.pseudoInverse();
+  // P = J^-1 - (C J^-1)^T H (C J^-1)
+  c.P.noalias() -= CJ.transpose() * c.H * CJ;
+}
+
+double friction_torque(const Friction& e, int region, bool capped, double w, double fn, double* dtorque) {
+  if (dtorque) *dtorque = 0.0;
+  if (e.clutch && fn <= 0.0) return 0.0;
+  if (region == Band) {
+    const double edge = capped ? e.torque_cap : e.faces * e.radius * e.mu_edge * fn;
+    const double s = e.scale * e.scale * edge / e.band_speed;  // Eq. 7, on the reduced slip
+    if (dtorque) *dtorque = s;
+    return s * w;
+  }
+  const double sign = region == SlipPositive ? 1.0 : -1.0;
+  if (!e.clutch) return sign * e.scale * e.constant_torque;
+  if (capped) return sign * e.scale * e.torque_cap;
+  const double v = e.radius * e.scale * sign * w;
+  double dcap = 0.0;
+  const double cap = e.kinetic_capacity(v, fn, &dcap);
+  if (dtorque) *dtorque = e.scale * dcap * e.radius * e.scale;
+  return sign * e.scale * cap;
+}
+
+void forces(const Driveline& d, const Mode& mode, const Constraints& c, double t, const double* y,
+            Forces& F) {
+  const int n = d.n_bodies;
+  for (int b = 0; b < n; ++b) F.f[b] = -d.ground_damping[b] * y[b];
+  for (int j = 0; j < d.n_compliances; ++j) {
+    const Compliance& s = d.compliances[static_cast<std::size_t>(j)];
+    const double T = s.spring.torque_in(mode.stage[j], y[n + j]) + s.damping * slip_of(s, y);
+    F.spring[j] = T;
+    F.f[s.a] -= T;
+    F.f[s.b] += s.ratio * T;
+  }
+  for (const Source& s : d.sources) {
+    double dT;
+    F.f[s.body] += s.factor * s.eval(t, y[s.body], dT);
+  }
+  for (int e = 0; e < d.n_friction; ++e) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    F.load[e] = fe.load(t);
+    if (mode.region[e] == Stuck) {
+      F.mu[e] = fe.mu_zero;
+      continue;
+    }
+    const double w = slip_of(fe, y);
+    const double T = friction_torque(fe, mode.region[e], mode.capped[e], w, F.load[e]);
+    F.torque[e] = T;
+    if (fe.clutch) {
+      double mu, dmu;
+      const double v = mode.region[e] == Band ? fe.radius * fe.band_speed : fe.radius * fe.scale * std::fabs(w);
+      fe.law.eval(v, mu, dmu);
+      F.mu[e] = mu;
+    }
+    F.f[fe.a] -= T;
+    F.f[fe.b] += fe.ratio * T;
+  }
+  if (c.k > 0) {
+    // lambda = H C J^-1 f: the holding torques of the stuck elements.
+    FrictionVec v(c.k);
+    for (int i = 0; i < c.k; ++i) {
+      const Friction& fe = d.friction[static_cast<std::size_t>(c.element[i])];
+      v[i] = F.f[fe.a] * d.inv_inertia[fe.a] - fe.ratio * F.f[fe.b] * d.inv_inertia[fe.b];
+    }
+    const FrictionVec lambda = c.H * v;
+    for (int i = 0; i < c.k; ++i) F.torque[c.element[i]] = lambda[i];
+  }
+}
+
+void rhs(const Driveline& d, const Mode& mode, const Constraints& c, double t, const double* y,
+         double* dy, double* power) {
+  Forces F;
+  forces(d, mode, c, t, y, F);
+  const int n = d.n_bodies, m = d.n_compliances;
+  if (c.k == 0) {
+    for (int b = 0; b < n; ++b) dy[b] = F.f[b] * d.inv_inertia[b];
+  } else {
+    Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxBodies, 1>> f(F.f.data(), n);
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxBodies, 1>> w(dy, n);
+    w.noalias() = c.P * f;
+  }
+  for (int j = 0; j < m; ++j) dy[n + j] = slip_of(d.compliances[static_cast<std::size_t>(j)], y);
+  for (int b = 0; b < n; ++b)
+    if (d.anchor[b] >= 0) dy[n + m + d.anchor[b]] = y[b];
+  if (!power) return;
+  power[0] = power[1] = power[2] = 0.0;
+  for (int e = 0; e < d.n_friction; ++e) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    power[fe.clutch ? 0 : 1] += F.torque[e] * slip_of(fe, y);
+  }
+  for (int b = 0; b < n; ++b) power[2] += d.ground_damping[b] * y[b] * y[b];
+  for (const Compliance& s : d.compliances) {
+    const double dw = slip_of(s, y);
+    power[2] += s.damping * dw * dw;
+  }
+}
+
+void linearise(const Driveline& d, const Mode& mode, const Constraints& c, double t, const double* y,
+               int exclude, Mat& A, Vec& b, Vec* direction, Vec* argument, double* band_reference) {
+  const int n = d.n_bodies, m = d.n_compliances, N = d.n_states;
+  // f = Fy y + f0 about y (exact for the linear laws)
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxBodies, kMaxStates> Fy =
+      Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxBodies, kMaxStates>::Zero(n, N);
+  BodyVec f0 = BodyVec::Zero(n);
+  auto add_element = [&](const Element& el, double T0, double dT_dslip) {
+    // T = T0 + dT_dslip (w_a - n w_b): -T on a, +n T on b
+    f0[el.a] -= T0;
+    f0[el.b] += el.ratio * T0;
+    Fy(el.a, el.a) -= dT_dslip;
+    Fy(el.a, el.b) += el.ratio * dT_dslip;
+    Fy(el.b, el.a) += el.ratio * dT_dslip;
+    Fy(el.b, el.b) -= el.ratio * el.ratio * dT_dslip;
+  };
+  for (int bdy = 0; bdy < n; ++bdy) Fy(bdy, bdy) -= d.ground_damping[bdy];
+  for (int j = 0; j < m; ++j) {
+    const Compliance& s = d.compliances[static_cast<std::size_t>(j)];
+    const int st = mode.stage[j];
+    const double k = s.spring.stiffness[st];
+    add_element(s, s.spring.anchor_torque[st] - k * s.spring.anchor_angle[st], s.damping);
+    Fy(s.a, n + j) -= k;
+    Fy(s.b, n + j) += s.ratio * k;
+  }
+  for (const Source& s : d.sources) {
+    double dT;
+    const double T = s.eval(t, y ? y[s.body] : 0.0, dT);
+    f0[s.body] += s.factor * (T - dT * (y ? y[s.body] : 0.0));
+    Fy(s.body, s.body) += s.factor * dT;
+  }
+  if (band_reference) *band_reference = 0.0;
+  for (int e = 0; e < d.n_friction; ++e) {
+    if (mode.region[e] == Stuck) continue;
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    const double fn = fe.load(t);
+    const double w = y ? slip_of(fe, y) : 0.0;
+    double dT = 0.0;
+    const double T = friction_torque(fe, mode.region[e], mode.capped[e], w, fn, &dT);
+    if (e == exclude) {
+      // The band's coupling s(t0) stays in the exact part (it is the stiff part); only what
+      // the load adds to it later is collocated.
+      if (mode.region[e] == Band) {
+        add_element(fe, 0.0, dT);
+        if (band_reference) *band_reference = dT;
+      }
+      continue;
+    }
+    add_element(fe, T - dT * w, dT);
+  }
+  A.setZero(N, N);
+  b.setZero(N);
+  if (c.k == 0) {
+    for (int bdy = 0; bdy < n; ++bdy) {
+      A.row(bdy).head(N) = Fy.row(bdy) * d.inv_inertia[bdy];
+      b[bdy] = f0[bdy] * d.inv_inertia[bdy];
+    }
+  } else {
+    A.topRows(n) = c.P * Fy;
+    b.head(n) = c.P * f0;
+  }
+  for (int j = 0; j < m; ++j) {
+    const Compliance& s = d.compliances[static_cast<std::size_t>(j)];
+    A(n + j, s.a) += 1.0;
+    A(n + j, s.b) -= s.ratio;
+  }
+  for (int bdy = 0; bdy < n; ++bdy)
+    if (d.anchor[bdy] >= 0) A(n + m + d.anchor[bdy], bdy) = 1.0;
+  if (exclude >= 0 && direction && argument) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(exclude)];
+    BodyVec g = BodyVec::Zero(n);
+    g[fe.a] = -1.0;
+    g[fe.b] = fe.ratio;
+    direction->setZero(N);
+    argument->setZero(N);
+    if (c.k == 0) {
+      (*direction)[fe.a] = -d.inv_inertia[fe.a];
+      (*direction)[fe.b] += fe.ratio * d.inv_inertia[fe.b];
+    } else {
+      direction->head(n) = c.P * g;
+    }
+    (*argument)[fe.a] = 1.0;
+    (*argument)[fe.b] -= fe.ratio;
+  }
+}
+
+void roots(const Driveline& d, const Mode& mode, const Constraints& c, double t, const double* y,
+           double* g) {
+  Forces F;
+  const bool holding = c.k > 0;
+  if (holding) forces(d, mode, c, t, y, F);
+  for (int e = 0; e < d.n_friction; ++e) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    double* ge = g + kRootsPerFriction * e;
+    const double w = slip_of(fe, y);
+    const double fn = holding ? F.load[e] : fe.load(t);
+    if (!fe.exact) {
+      ge[0] = w - fe.band_reduced;
+      ge[1] = w + fe.band_reduced;
+    } else if (mode.region[e] == Stuck) {
+      ge[0] = 1.0;
+      ge[1] = fe.static_capacity(fn) - std::fabs(F.torque[e]) / fe.scale;
+    } else {
+      ge[0] = w;
+      ge[1] = 1.0;
+    }
+    if (fe.clutch) {
+      const double v = fe.radius * fe.scale * (fe.exact ? std::fabs(w) : std::fmax(std::fabs(w), fe.band_reduced));
+      double mu, dmu;
+      fe.law.eval(v, mu, dmu);
+      ge[2] = !std::isfinite(fe.torque_cap) ? -1.0
+              : fn > 0.0                    ? fe.faces * fe.radius * mu * fn - fe.torque_cap
+                                            : -fe.torque_cap;
+      ge[3] = fn > 0.0 ? mu : 1.0;
+    } else {
+      ge[2] = -1.0;
+      ge[3] = 1.0;
+    }
+  }
+  const int n = d.n_bodies;
+  for (int j = 0; j < d.n_compliances; ++j) {
+    const DamperCurve& s = d.compliances[static_cast<std::size_t>(j)].spring;
+    for (int k = 0; k < s.n_breaks; ++k) g[d.break_root[j] + k] = y[n + j] - s.angle[k];
+  }
+}
+
+void root_sides(const Driveline& d, const Mode& mode, int* side) {
+  for (int e = 0; e < d.n_friction; ++e) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    int* s = side + kRootsPerFriction * e;
+    const int region = mode.region[e];
+    if (!fe.exact) {
+      s[0] = region == SlipPositive ? 1 : -1;
+      s[1] = region == SlipNegative ? -1 : 1;
+    } else if (region == Stuck) {
+      s[0] = 0;
+      s[1] = 1;
+    } else {
+      s[0] = region == SlipPositive ? 1 : -1;
+      s[1] = 0;
+    }
+    s[2] = fe.clutch && std::isfinite(fe.torque_cap) ? (mode.capped[e] ? 1 : -1) : 0;
+    s[3] = fe.clutch ? 1 : 0;
+  }
+  for (int j = 0; j < d.n_compliances; ++j) {
+    const DamperCurve& sp = d.compliances[static_cast<std::size_t>(j)].spring;
+    for (int k = 0; k < sp.n_breaks; ++k) side[d.break_root[j] + k] = mode.stage[j] > k ? 1 : -1;
+  }
+}
+
+// The tolerances of model.hpp's root_shifts: 1e-11 of the speeds, 1e-10 of the torques,
+// 1e-12 rad for the spring breaks, none for mu.
+void root_shifts(const Driveline& d, const Mode& mode, const double* y, double* shift) {
+  std::array<int, kMaxRoots> side{};
+  root_sides(d, mode, side.data());
+  for (int e = 0; e < d.n_friction; ++e) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    const int r = kRootsPerFriction * e;
+    const double speed = 1e-11 * (std::fabs(y[fe.a]) + std::fabs(fe.ratio * y[fe.b]));
+    const double torque = 1e-10 * fe.torque_scale;
+    shift[r] = side[r] * speed;
+    shift[r + 1] = side[r + 1] * (fe.exact ? torque : speed);
+    shift[r + 2] = side[r + 2] * torque;
+    shift[r + 3] = 0.0;
+  }
+  for (int r = kRootsPerFriction * d.n_friction; r < d.n_roots; ++r) shift[r] = side[r] * 1e-12;
+}
+
+int mode_disagreement(const Driveline& d, const Mode& mode, const Constraints& c, const double* shift,
+                      double t, const double* y) {
+  std::array<double, kMaxRoots> g{};
+  std::array<int, kMaxRoots> side{};
+  roots(d, mode, c, t, y, g.data());
+  root_sides(d, mode, side.data());
+  for (int r = 0; r < d.n_roots; ++r) {
+    const double gs = g[r] + shift[r];
+    if (side[r] != 0 && gs != 0.0 && (gs > 0.0) != (side[r] > 0)) return r;
+  }
+  return -1;
+}
+
+int resolve_stuck(const Driveline& d, double t, double* y, Mode& mode, Constraints& c,
+                  const std::array<bool, kMaxFriction>& candidates) {
+  const Mode before = mode;
+  std::array<bool, kMaxFriction> in{};
+  bool any = false;
+  for (int e = 0; e < d.n_friction; ++e) {
+    in[e] = mode.region[e] == Stuck || candidates[e];
+    if (in[e]) mode.region[e] = Stuck;
+    any = any || in[e];
+  }
+  if (!any) {
+    build_constraints(d, mode, c);
+    return 0;
+  }
+  // Lock every candidate: the speeds take the momentum-conserving projection onto C w = 0,
+  // so each starts exactly at zero slip, whichever way it then goes.
+  build_constraints(d, mode, c);
+  {
+    const int n = d.n_bodies;
+    Eigen::Map<BodyVec> w(y, n);
+    BodyVec Jw(n);
+    for (int b = 0; b < n; ++b) Jw[b] = d.inertia[b] * w[b];
+    w = c.P * Jw;  // P J w: the part of w that satisfies the constraints, J-orthogonally
+  }
+  for (int pass = 0; pass <= d.n_friction; ++pass) {
+    Forces F;
+    forces(d, mode, c, t, y, F);
+    int worst = -1;
+    double worst_ratio = 1.0;
+    for (int i = 0; i < c.k; ++i) {
+      const int e = c.element[i];
+      const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+      const double hold = std::fabs(F.torque[e]) / fe.scale;
+      const double cap = fe.static_capacity(F.load[e]);
+      if (hold <= cap + 1e-10 * fe.torque_scale) continue;
+      const double ratio = cap > 0.0 ? hold / cap : std::numeric_limits<double>::infinity();
+      if (worst < 0 || ratio > worst_ratio) {
+        worst = e;
+        worst_ratio = ratio;
+      }
+    }
+    if (worst < 0) break;
+    mode.region[worst] = F.torque[worst] > 0.0 ? SlipPositive : SlipNegative;
+    build_constraints(d, mode, c);
+  }
+  int changed = 0;
+  for (int e = 0; e < d.n_friction; ++e) changed += mode.region[e] != before.region[e];
+  return changed;
+}
+
+Mode mode_at(const Driveline& d, double t, const double* y_in, Constraints& c) {
+  Mode mode;
+  const int n = d.n_bodies;
+  for (int j = 0; j < d.n_compliances; ++j) {
+    const Compliance& s = d.compliances[static_cast<std::size_t>(j)];
+    int stage = s.spring.stage_of(y_in[n + j]);
+    // Exactly on a break: the stage the twist is heading into.
+    for (int k = 0; k < s.spring.n_breaks; ++k)
+      if (y_in[n + j] == s.spring.angle[k]) stage = slip_of(s, y_in) > 0.0 ? k + 1 : k;
+    mode.stage[j] = static_cast<signed char>(stage);
+  }
+  std::array<bool, kMaxFriction> candidates{};
+  for (int e = 0; e < d.n_friction; ++e) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    const double w = slip_of(fe, y_in);
+    if (!fe.exact) {
+      mode.region[e] = w - fe.band_reduced >= 0.0 ? SlipPositive
+                       : (w + fe.band_reduced <= 0.0 ? SlipNegative : Band);
+    } else {
+      mode.region[e] = w > 0.0 ? SlipPositive : SlipNegative;
+      candidates[e] = w == 0.0;
+    }
+    if (fe.clutch && std::isfinite(fe.torque_cap)) {
+      const double fn = fe.load(t);
+      const double v = fe.radius * fe.scale * (fe.exact ? std::fabs(w) : std::fmax(std::fabs(w), fe.band_reduced));
+      double mu, dmu;
+      fe.law.eval(v, mu, dmu);
+      mode.capped[e] = fn > 0.0 && fe.faces * fe.radius * mu * fn - fe.torque_cap > 0.0;
+    }
+  }
+  std::array<double, kMaxStates> y{};
+  std::copy(y_in, y_in + d.n_states, y.begin());
+  resolve_stuck(d, t, y.data(), mode, c, candidates);
+  return mode;
+}
+
+int phase_kind(const Driveline& d, const Mode& mode, double t, int* forced) {
+  *forced = -1;
+  for (const Source& s : d.sources)
+    if (!s.constant_after(t)) return 2;
+  int count = 0;
+  for (int e = 0; e < d.n_friction; ++e) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    if (!fe.clutch || mode.region[e] == Stuck || mode.capped[e]) continue;
+    const bool constant = fe.load_constant_after(t);
+    if (constant && fe.load(t) <= 0.0) continue;                                  // free
+    if (constant && mode.region[e] == Band) continue;                             // s w
+    if (constant && fe.law.n_coefficients == 1) continue;                         // constant mu
+    ++count;
+    *forced = e;
+  }
+  if (count == 0) return 0;
+  return count == 1 ? 1 : 2;
+}
+
+int column_count(const Driveline& d) {
+  return 1 + 2 * d.n_bodies + 3 * d.n_compliances + 6 * d.n_clutches + kEnergies;
+}
+
+std::vector<std::string> column_names(const Driveline& d, const std::vector<std::string>& bodies,
+                                      const std::vector<std::string>& compliances,
+                                      const std::vector<std::string>& clutches) {
+  std::vector<std::string> out{"time"};
+  for (const auto& b : bodies) out.push_back("speed_" + b);
+  for (const auto& b : bodies) out.push_back("angle_" + b);
+  for (const auto& c : compliances) out.push_back("twist_" + c);
+  for (const auto& c : compliances) out.push_back("torque_" + c);
+  for (const auto& c : compliances) out.push_back("stage_" + c);
+  for (const auto& c : clutches)
+    for (const char* q : {"normal_force_", "friction_torque_", "mu_", "slip_", "region_", "capped_"})
+      out.push_back(q + c);
+  out.insert(out.end(), {"energy_clutch", "energy_hysteresis", "energy_damping"});
+  (void)d;
+  return out;
+}
+
+void observe(const Driveline& d, const Mode& mode, const Constraints& c, double t, const double* y,
+             const double* q, double* row) {
+  const int n = d.n_bodies, m = d.n_compliances;
+  Forces F;
+  forces(d, mode, c, t, y, F);
+  double* r = row;
+  *r++ = t;
+  for (int b = 0; b < n; ++b) *r++ = y[b];
+  double* angle = r;
+  for (int i = 0; i < n; ++i) {
+    const int b = d.angle_order[i];
+    if (d.anchor[b] >= 0) {
+      angle[b] = y[n + m + d.anchor[b]];
+      continue;
+    }
+    const Compliance& s = d.compliances[static_cast<std::size_t>(d.via[b])];
+    const double tw = y[n + d.via[b]];
+    angle[b] = d.from[b] == s.a ? (angle[s.a] - tw) / s.ratio : tw + s.ratio * angle[s.b];
+  }
+  r += n;
+  for (int j = 0; j < m; ++j) *r++ = d.compliances[static_cast<std::size_t>(j)].scale * y[n + j];
+  for (int j = 0; j < m; ++j) {
+    const Compliance& s = d.compliances[static_cast<std::size_t>(j)];
+    const double washer = s.washer >= 0 ? F.torque[s.washer] : 0.0;
+    *r++ = (F.spring[j] + washer) / s.scale;
+  }
+  for (int j = 0; j < m; ++j) *r++ = mode.stage[j];
+  for (int e = 0; e < d.n_clutches; ++e) {
+    const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+    *r++ = F.load[e];
+    *r++ = F.torque[e] / fe.scale;
+    *r++ = F.mu[e];
+    *r++ = fe.scale * slip_of(fe, y);
+    *r++ = mode.region[e];
+    *r++ = mode.capped[e] ? 1.0 : 0.0;
+  }
+  for (int k = 0; k < kEnergies; ++k) *r++ = q[k];
+}
+
+}  // namespace dl
+}  // namespace clutchjudder
