@@ -374,7 +374,7 @@ class Driveline:
         for cl in self.clutches:
             nf = cl.normal_force
             force = f"cushion, F_max {nf.max_clamp_load:g} N" if isinstance(nf, CushionActuation) \
-                else f"prescribed force ({len(nf.signal.terms)} terms)"
+                else f"prescribed force ({len(nf.signal.terms)} signal term{'s' if len(nf.signal.terms) != 1 else ''})"
             cap = "uncapped" if cl.torque_cap is None else f"cap {cl.torque_cap:g} N m"
             lines.append(f"  {cl.name:<20} {cl.first} -> {cl.second}: lining {cl.lining.name}, "
                          f"R = {cl.radius:g} m, {cl.faces:g} faces, {cl.friction_model}, {cap}, {force}")
@@ -392,13 +392,14 @@ class Driveline:
         for b in red.bodies:
             members = ", ".join(f"{m} x {red.member(m).factor:.6g}" for m in b.members)
             lines.append(f"  {b.name:<20} J = {b.inertia:.6g} kg m^2  ({members})")
-        for state in ("free", "locked"):
-            if not self.clutches and state == "locked":
-                continue
-            f = self.natural_frequencies(state)
-            text = ", ".join(f"{x:.4g}" for x in f)
-            label = "natural frequencies [Hz]" + ("" if not self.clutches else f", clutches {state}")
-            lines.append(f"{label}: {text}")
+        cases: list[tuple[str, Any]] = [("", "free")]
+        if self.clutches:
+            cases = [("every clutch free", "free"), ("every clutch locked", "locked")]
+        if len(self.clutches) > 1:
+            cases += [(f"only {c.name} locked", {c.name: "locked"}) for c in self.clutches]
+        for label, state in cases:
+            text = ", ".join(f"{x:.4g}" for x in self.natural_frequencies(state))
+            lines.append(f"natural frequencies [Hz]{', ' + label if label else ''}: {text}")
         return "\n".join(lines)
 
     # ---- dicts ------------------------------------------------------------------------------

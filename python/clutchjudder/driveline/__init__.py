@@ -1,0 +1,52 @@
+"""Drivelines as data (issue 12): bodies, compliances, clutches, gears and torque sources.
+
+A :class:`Driveline` is frozen and validated; it reduces its rigid gears into reduced bodies
+(:meth:`Driveline.reduce`), gives the native core's spec dict (:meth:`Driveline.native_spec`),
+its natural frequencies, dotted-name ``get``/``replace``, a provenance table and a TOML form.
+The paper's chain is the preset "paper" (and :func:`paper_driveline`).
+"""
+
+from __future__ import annotations
+
+from ._builder import DrivelineBuilder
+from ._driveline import (
+    MAX_BODIES,
+    MAX_CLUTCHES,
+    MAX_COMPLIANCES,
+    MAX_STATES,
+    Driveline,
+    Outputs,
+)
+from ._elements import (
+    Body,
+    Clutch,
+    Compliance,
+    CushionActuation,
+    EngineMap,
+    Gear,
+    NormalForce,
+    PrescribedForce,
+    Spring,
+    TorqueSource,
+)
+from ._paper import paper_driveline
+from ._presets import PRESETS, preset
+from ._reduction import (
+    Member,
+    ReducedBody,
+    ReducedClutch,
+    ReducedCompliance,
+    ReducedDriveline,
+    ReducedSource,
+)
+from ._signals import Constant, Ramp, Signal, Sine, Step, Table, Term
+from ._toml import load_driveline, save_driveline, to_toml
+
+__all__ = [
+    "MAX_BODIES", "MAX_CLUTCHES", "MAX_COMPLIANCES", "MAX_STATES", "PRESETS",
+    "Body", "Clutch", "Compliance", "Constant", "CushionActuation", "Driveline", "DrivelineBuilder",
+    "EngineMap", "Gear", "Member", "NormalForce", "Outputs", "PrescribedForce", "Ramp",
+    "ReducedBody", "ReducedClutch", "ReducedCompliance", "ReducedDriveline", "ReducedSource",
+    "Signal", "Sine", "Spring", "Step", "Table", "Term", "TorqueSource", "load_driveline",
+    "paper_driveline", "preset", "save_driveline", "to_toml",
+]
