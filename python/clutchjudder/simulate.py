@@ -1,15 +1,29 @@
-"""Run one clutch engagement natively: ``simulate(params) -> Result``."""
+"""Run one clutch engagement natively: ``simulate(params) -> Result``.
+
+``params`` is the paper's :class:`ClutchParameters` or any
+:class:`~clutchjudder.driveline.Driveline`; a driveline in the paper's form runs on the
+paper's fixed-size core (its results are those of its parameters, bit for bit), any other on
+the general core (:mod:`clutchjudder.driveline_simulate`).
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import TYPE_CHECKING, overload
 
 import numpy as np
 
 from . import _core
 from .errors import IntegrationError
-from .parameters import SOLVER_METHODS, ClutchParameters
+from .parameters import SOLVER_METHODS, ClutchParameters, SolverOptions
 from .result import Result
+
+if TYPE_CHECKING:
+    from .driveline import Driveline
+    from .driveline_result import DrivelineResult
+
+CORES = ("auto", "paper", "general")
 
 
 def output_times(t_end: float, rate_hz: float) -> np.ndarray:
@@ -28,22 +42,70 @@ def failure_message(params: ClutchParameters, flag_name: str, message: str) -> s
     return message
 
 
+@overload
+def simulate(params: ClutchParameters, *, t_end: float | None = None,
+             output_rate_hz: float | None = None, rtol: float | None = None,
+             atol: float | None = None, solver: SolverOptions | None = None,
+             core: str = "auto") -> Result: ...
+@overload
+def simulate(params: Driveline, *, t_end: float | None = None,
+             output_rate_hz: float | None = None, rtol: float | None = None,
+             atol: float | None = None, solver: SolverOptions | None = None,
+             core: str = "auto") -> Result | DrivelineResult: ...
 def simulate(
-    params: ClutchParameters,
+    params: ClutchParameters | Driveline,
     *,
     t_end: float | None = None,
     output_rate_hz: float | None = None,
     rtol: float | None = None,
     atol: float | None = None,
-) -> Result:
+    solver: SolverOptions | None = None,
+    core: str = "auto",
+) -> Result | DrivelineResult:
     """Simulate one engagement with the C++ core (GIL released while it runs).
 
-    Keyword arguments override ``params.solver``: ``t_end`` [s], ``output_rate_hz`` [Hz],
-    ``rtol`` [-] and ``atol`` [rad, rad/s]. Raises :class:`IntegrationError` (with the
-    partial result) when the integrator fails, and :class:`ParameterError` on bad input.
+    ``params``: the paper's parameters or any driveline. ``solver`` replaces the solver
+    options (``params.solver`` for parameters; the defaults for a driveline); the keyword
+    arguments then override them: ``t_end`` [s], ``output_rate_hz`` [Hz], ``rtol`` [-] and
+    ``atol`` [rad, rad/s]. ``core``: "auto" (the paper's fixed-size core for the paper's
+    chain, the general core for any other driveline), "paper" or "general" (a driveline in
+    the paper's form on the general core: the check of one against the other).
+    Returns a :class:`Result` (the paper's chain) or a
+    :class:`~clutchjudder.driveline_result.DrivelineResult`. Raises
+    :class:`IntegrationError` (with the partial result) when the integrator fails, and
+    :class:`ParameterError` on bad input.
     """
-    if not isinstance(params, ClutchParameters):
-        raise TypeError(f"params must be ClutchParameters, not {type(params).__name__}")
+    from .driveline import Driveline
+    from .errors import ParameterError
+
+    if core not in CORES:
+        raise ParameterError("core", core, f"must be one of {CORES}")
+    if solver is not None and not isinstance(solver, SolverOptions):
+        raise ParameterError("solver", solver, "must be a SolverOptions")
+    if isinstance(params, Driveline):
+        paper = params.to_parameters() if core != "general" else None
+        if paper is None:
+            if core == "paper":
+                raise ParameterError("core", core, f"driveline {params.name!r} is not in the "
+                                     "paper's form (7 bodies flywheel..vehicle, one clutch)")
+            from .driveline_simulate import simulate_driveline
+
+            s = solver if solver is not None else SolverOptions()
+            overrides = {k: v for k, v in dict(t_end=t_end, output_rate_hz=output_rate_hz,
+                                               rtol=rtol, atol=atol).items() if v is not None}
+            if overrides:
+                s = dataclasses.replace(s, **overrides)
+            return simulate_driveline(params, s)
+        params = paper if solver is None else paper.replace(solver=solver)
+    elif not isinstance(params, ClutchParameters):
+        raise TypeError(f"params must be ClutchParameters or a Driveline, not {type(params).__name__}")
+    elif core == "general":
+        from .driveline import Driveline as _D
+
+        return simulate(_D.from_parameters(params), t_end=t_end, output_rate_hz=output_rate_hz,
+                        rtol=rtol, atol=atol, solver=solver or params.solver, core="general")
+    elif solver is not None:
+        params = params.replace(solver=solver)
     overrides = {k: v for k, v in dict(t_end=t_end, output_rate_hz=output_rate_hz,
                                        rtol=rtol, atol=atol).items() if v is not None}
     if overrides:
