@@ -177,41 +177,42 @@ def reduce(d: Driveline) -> ReducedDriveline:
     """The gear reduction of ``d`` (ParameterError for an inconsistent gear loop, initial
     speeds that do not follow the gears, or an element inside one rigid group)."""
     names = [b.name for b in d.bodies]
-    touching: dict[str, list[Any]] = {n: [] for n in names}
+    # Gears in file order, merging groups (factors relative to each group's first member);
+    # the gear that closes an inconsistent loop is the one named.
+    members_of: dict[str, list[str]] = {n: [n] for n in names}  # group key -> members
+    key_of: dict[str, str] = {n: n for n in names}
+    rel: dict[str, float] = dict.fromkeys(names, 1.0)  # w_k = rel_k w_(group key)
     for g in d.gears:
-        touching[g.first].append(g)
-        touching[g.second].append(g)
+        a, b = g.first, g.second
+        ka, kb = key_of[a], key_of[b]
+        if ka == kb:
+            if not math.isclose(rel[a], g.ratio * rel[b], rel_tol=RTOL, abs_tol=0.0):
+                raise ParameterError(
+                    f"gears.{g.name}.ratio", g.ratio,
+                    f"closes an inconsistent gear loop: the gears before it already make "
+                    f"w_{a} / w_{b} = {rel[a] / rel[b]:.12g}; a loop of rigid gears must close "
+                    "with that ratio")
+            continue
+        # w_a = ratio w_b: w_kb = rel_a / (ratio rel_b) w_ka
+        scale = rel[a] / (g.ratio * rel[b])
+        for m in members_of.pop(kb):
+            rel[m] *= scale
+            key_of[m] = ka
+            members_of[ka].append(m)
+    order = {n: i for i, n in enumerate(names)}
+    groups = sorted((sorted(ms, key=order.__getitem__) for ms in members_of.values()),
+                    key=lambda ms: order[ms[0]])
     group: dict[str, int] = {}
     factor: dict[str, float] = {}
-    groups: list[list[str]] = []
-    for start in names:
-        if start in group:
-            continue
-        gi = len(groups)
-        groups.append([start])
-        group[start], factor[start] = gi, 1.0
-        queue = [start]
-        while queue:
-            u = queue.pop(0)
-            for g in touching[u]:
-                v, f_v = (g.second, factor[u] / g.ratio) if g.first == u else (g.first, factor[u] * g.ratio)
-                if v not in group:
-                    group[v], factor[v] = gi, f_v
-                    groups[gi].append(v)
-                    queue.append(v)
-                elif not math.isclose(factor[v], f_v, rel_tol=RTOL, abs_tol=0.0):
-                    fa, fb = factor[g.first], factor[g.second]
-                    raise ParameterError(
-                        f"gears.{g.name}.ratio", g.ratio,
-                        f"closes an inconsistent gear loop: the other gears already make "
-                        f"w_{g.first} / w_{g.second} = {fa / fb:.12g}; a loop of rigid gears "
-                        "must close with that ratio")
+    for gi, ms in enumerate(groups):
+        base = rel[ms[0]]
+        for m in ms:
+            group[m] = gi
+            factor[m] = 1.0 if m == ms[0] else rel[m] / base
     # members in file order within each group
-    order = {n: i for i, n in enumerate(names)}
     bodies_by_name = {b.name: b for b in d.bodies}
     reduced_bodies = []
     for members in groups:
-        members.sort(key=order.__getitem__)
         rep = bodies_by_name[members[0]]
         J = 0.0
         c = 0.0
@@ -249,9 +250,9 @@ def reduce(d: Driveline) -> ReducedDriveline:
             tuple(map(float, stiff)), e.spring.stiffness_at_zero * fa**2, e.damping * fa**2,
             e.hysteresis * abs(fa), e))
     clutches = []
-    for e in d.clutches:
-        ga, gb, fa, fb = ends(e)
-        clutches.append(ReducedClutch(e.name, ga, gb, e.ratio * fb / fa, fa, e))
+    for cl in d.clutches:
+        ga, gb, fa, fb = ends(cl)
+        clutches.append(ReducedClutch(cl.name, ga, gb, cl.ratio * fb / fa, fa, cl))
     sources = tuple(ReducedSource(s.name, group[s.body], factor[s.body], s) for s in d.sources)
     # connected components of the compliance graph over the reduced bodies
     parent = list(range(len(reduced_bodies)))
