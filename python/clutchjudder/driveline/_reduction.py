@@ -217,13 +217,13 @@ def reduce(d: Driveline) -> ReducedDriveline:
         J = 0.0
         c = 0.0
         for m in members:
-            b, f = bodies_by_name[m], factor[m]
-            J += b.inertia * f**2
-            c += b.ground_damping * f**2
+            body, f = bodies_by_name[m], factor[m]
+            J += body.inertia * f**2
+            c += body.ground_damping * f**2
             expected = f * rep.initial_speed
-            if not math.isclose(b.initial_speed, expected, rel_tol=RTOL, abs_tol=0.0):
+            if not math.isclose(body.initial_speed, expected, rel_tol=RTOL, abs_tol=0.0):
                 raise ParameterError(
-                    f"bodies.{m}.initial_speed", b.initial_speed,
+                    f"bodies.{m}.initial_speed", body.initial_speed,
                     f"must be {expected!r} rad/s: rigid gears make w_{m} = {f:.12g} w_{rep.name}",
                     "rad/s")
         reduced_bodies.append(ReducedBody(rep.name, J, c, rep.initial_speed, tuple(members)))
