@@ -174,7 +174,8 @@ class Driveline:
     def _check_connected(self) -> None:
         names = [b.name for b in self.bodies]
         adj: dict[str, set[str]] = {n: set() for n in names}
-        for e in (*self.compliances, *self.clutches, *self.gears):
+        joints: list[Compliance | Clutch | Gear] = [*self.compliances, *self.clutches, *self.gears]
+        for e in joints:
             adj[e.first].add(e.second)
             adj[e.second].add(e.first)
         reached = {names[0]}
@@ -358,7 +359,8 @@ class Driveline:
         lines.append(f"bodies ({len(self.bodies)}):")
         for b in self.bodies:
             extra = f", ground damping {b.ground_damping:g} N m s/rad" if b.ground_damping else ""
-            lines.append(f"  {b.name:<20} J = {b.inertia:.6g} kg m^2, w0 = {b.initial_speed:.6g} rad/s{extra}")
+            lines.append(f"  {b.name:<20} J = {b.inertia:.6g} kg m^2, "
+                         f"w0 = {b.initial_speed:.6g} rad/s{extra}")
         if self.compliances:
             lines.append(f"compliances ({len(self.compliances)}):")
         for c in self.compliances:
@@ -374,7 +376,7 @@ class Driveline:
         for cl in self.clutches:
             nf = cl.normal_force
             force = f"cushion, F_max {nf.max_clamp_load:g} N" if isinstance(nf, CushionActuation) \
-                else f"prescribed force ({len(nf.signal.terms)} signal term{'s' if len(nf.signal.terms) != 1 else ''})"
+                else f"prescribed force ({len(nf.signal.terms)} signal term(s))"
             cap = "uncapped" if cl.torque_cap is None else f"cap {cl.torque_cap:g} N m"
             lines.append(f"  {cl.name:<20} {cl.first} -> {cl.second}: lining {cl.lining.name}, "
                          f"R = {cl.radius:g} m, {cl.faces:g} faces, {cl.friction_model}, {cap}, {force}")
@@ -384,14 +386,14 @@ class Driveline:
             lines.append(f"  {g.name:<20} {g.first} -> {g.second}: ratio {g.ratio:g}")
         if self.sources:
             lines.append(f"sources ({len(self.sources)}):")
-        for s in self.sources:
-            kind = "engine map" if isinstance(s.torque, EngineMap) else "signal"
-            lines.append(f"  {s.name:<20} on {s.body}: {kind}")
+        for src in self.sources:
+            kind = "engine map" if isinstance(src.torque, EngineMap) else "signal"
+            lines.append(f"  {src.name:<20} on {src.body}: {kind}")
         lines.append(f"reduced bodies ({len(red.bodies)}, degrees of freedom with every clutch "
                      f"slipping; {red.n_states} states):")
-        for b in red.bodies:
-            members = ", ".join(f"{m} x {red.member(m).factor:.6g}" for m in b.members)
-            lines.append(f"  {b.name:<20} J = {b.inertia:.6g} kg m^2  ({members})")
+        for rb in red.bodies:
+            members = ", ".join(f"{m} x {red.member(m).factor:.6g}" for m in rb.members)
+            lines.append(f"  {rb.name:<20} J = {rb.inertia:.6g} kg m^2  ({members})")
         cases: list[tuple[str, Any]] = [("", "free")]
         if self.clutches:
             cases = [("every clutch free", "free"), ("every clutch locked", "locked")]

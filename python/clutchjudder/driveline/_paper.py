@@ -145,7 +145,8 @@ def parameters_from_driveline(d: Driveline) -> ClutchParameters | None:
         return None
     (k1d, ad), (k2d, _) = damper.drive
     (k1c, ac), (k2c, _) = damper.coast
-    shafts = {n: Shaft(stiffness=comps[n].spring.stiffness, damping=comps[n].damping) for n in SHAFTS}
+    shafts = {n: Shaft(stiffness=comps[n].spring.stiffness_at_zero, damping=comps[n].damping)
+              for n in SHAFTS}
     reading = "custom"
     for r in topology.STIFFNESS_READINGS:
         expected = topology.reduced_stiffnesses(r)

@@ -124,7 +124,7 @@ class Table(Term):
         what = f"a list of 1 to {MAX_TABLE_POINTS} (time, value) number pairs"
         if not isinstance(pts, (list, tuple)) or not 1 <= len(pts) <= MAX_TABLE_POINTS:
             raise ParameterError(name, pts, f"must be {what}")
-        out = []
+        out: list[tuple[float, float]] = []
         for i, p in enumerate(pts):
             if not (isinstance(p, (list, tuple, np.ndarray)) and len(p) == 2 and all(map(is_number, p))):
                 raise ParameterError(f"{name}[{i}]", p, f"must be a (time, value) pair of numbers; {what}")
