@@ -59,8 +59,12 @@ the holding torque is no crossing). At an event time t:
    direction (a mismatch is recorded in ``inconsistencies``). More than ``max_events`` events,
    or ``max_same_instant`` modes at one instant (chattering), raise RuntimeError.
 
+A free clutch (Fn <= 0, zero capacity) is never a candidate; at zero slip its direction is
+set by its relative acceleration (its torque is zero either way).
+
 Returned: the event list ``(time, name, kind)`` with kind "lock" / "slip" (stick-slip
-elements, friction elements named ``clutch:<name>`` / ``washer:<compliance>``) or "band"
+elements, friction elements named ``clutch:<name>`` / ``washer:<compliance>``), "reverse"
+(a slip through zero without sticking: its holding torque exceeded the capacity) or "band"
 (a Karnopp clutch's |slip| falling below its band, not a mode change), and the states,
 element torques, friction torques and energies on the output grid.
 """
@@ -326,10 +330,16 @@ class StickSlipReference:
         notes = []
         _, acc = self.holding(mode, t, wp, th)
         for e, d in dirs.items():  # a slip from zero must grow in its direction
-            if abs(self.slip(e, wp)) <= self.slip_tol * (1.0 + np.abs(wp).max()):
+            if abs(self.fe[e].scale * self.slip(e, wp)) <= self.slip_tol * (
+                    1.0 + np.abs(wp).max()):
                 f = self.fe[e]
-                rel = d * (acc[f.a] - f.n * acc[f.b])
-                if rel < -1e-9 * (1.0 + np.abs(acc).max()):
+                rel = acc[f.a] - f.n * acc[f.b]
+                if self.capacity(e, t) <= 0.0:  # a free clutch: it goes where it is driven
+                    mode.direction[e] = 1.0 if rel >= 0 else -1.0
+                    continue
+                if e in fired_slip:
+                    changes.append((f.name, "reverse"))  # through zero without sticking
+                if d * rel < -1e-9 * (1.0 + np.abs(acc).max()):
                     notes.append(f"{f.name} released with direction {d} but accelerates {rel}")
         return mode, wp, changes, notes
 
@@ -445,11 +455,13 @@ class StickSlipReference:
                             t_eval=t_eval, events=evs or None)
             if sol.status == -1:
                 raise RuntimeError(f"integration failed after t = {t}: {sol.message}")
-            got = min(sol.y.shape[1], sel.size)
+            ys = sol.y if isinstance(sol.y, np.ndarray) and sol.y.ndim == 2 else \
+                np.zeros((z0.size, 0))  # an event before the first output point
+            got = min(ys.shape[1], sel.size)
             for j in range(got):
-                ww, tth = body_state(sol.y[:, j])
+                ww, tth = body_state(ys[:, j])
                 W_out[:, sel[j]], TH_out[:, sel[j]] = ww, tth
-                E_out[:, sel[j]] = sol.y[2 * ng:, j]
+                E_out[:, sel[j]] = ys[2 * ng:, j]
                 ST_out[list(mode.stuck), sel[j]] = True
             fired_slip, fired_stuck = set(), set()
             t_events = sol.t_events or []
@@ -472,7 +484,7 @@ class StickSlipReference:
                 if n_events > self.max_events:
                     raise RuntimeError(f"more than {self.max_events} events")
             else:
-                t_new, z_new = t_seg, sol.y[:, -1]
+                t_new, z_new = t_seg, ys[:, -1]
             w, th = body_state(z_new)
             E = np.array(z_new[2 * ng:], dtype=float)
             t = t_new
