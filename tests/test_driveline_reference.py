@@ -193,7 +193,7 @@ def test_three_bodies_two_clutches():
                                              const_clutch(1, 2, 0.4, 1000.0, "karnopp")])
                             ).integrate(t)
     assert abs(kr.lockup_times[1] - (50.0 - 0.1) / (T / J2)) < 1e-9
-    # A's band crossing: the group {1, 2} is held by B's band, not rigidly (measured 2e-5 s)
+    # A's band crossing: the group {1, 2} is held by B's band, not rigidly (measured 2.6e-4 s)
     t_a_band = t_b + (slip_a - 0.1) / (T / J0 + T / (J1 + J2))
     assert abs(kr.lockup_times[0] - t_a_band) < 2e-3
 
@@ -219,7 +219,7 @@ def test_break_away_under_a_ramp(peak):
     assert np.allclose(ss.friction_torques[0, after], cap / peak, rtol=1e-12)
     assert np.all(ss.slips[0, after] > 0)
     assert np.abs(ss.energy_residual()).max() < 1e-8 * ss.energy["source_work"][-1]
-    if peak == 1.0:  # the Karnopp band leaves it in about the same place
+    if peak == 1.0:  # the Karnopp band leaves it in about the same place (measured 2e-4 s)
         kr = DrivelineReference(spec_of(bodies, [const_clutch(0, 1, 0.4, 1000.0, "karnopp")],
                                         sources=[src])).integrate(t)
         out = t[np.abs(kr.slips[0]) > 0.1]
