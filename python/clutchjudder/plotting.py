@@ -11,6 +11,11 @@
 - the vehicle's fore-aft acceleration and its dynamic part (the signal of
   ``vehicle_accel_pp_mps2``) [m/s^2].
 
+For any driveline, ``plot_driveline(result)`` draws one panel per quantity (no twin axes): the
+speed of every body, the torque of every compliance, the slip of every clutch and the clutches'
+normal forces; ``plot_driveline_schematic(driveline)`` draws the driveline itself (bodies as
+boxes, springs, clutch plates, gears, torque sources) in layers from its first body.
+
 The metrics' slip window (cushion contact to lock-up, or to t_end) is shaded on every panel,
 cushion contact and lock-up are vertical lines, and a text box gives the key judder metrics.
 Only the object-oriented matplotlib API is used (no pyplot), so figures can be made headless
@@ -25,8 +30,9 @@ range, so a figure can be checked against the result it shows.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -35,6 +41,8 @@ from .metrics import RAD_S_TO_RPM, dynamic_propshaft_torque
 
 if TYPE_CHECKING:
     from . import Result  # type-only, via the package: Result.plot imports this module
+    from .driveline import Driveline
+    from .driveline_result import DrivelineResult
 
 # (body, legend label, colour, line style, width) for the speed panel.
 _SPEEDS = (
@@ -242,7 +250,7 @@ def _fmt(x: float, spec: str, unit: str) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:{spec}} {unit}"
 
 
-def _metrics_text(result: Result) -> str:
+def _metrics_text(result: Result | DrivelineResult) -> str:
     m = result.metrics
     lock = m["lockup_time_s"]
     rows = [
@@ -284,3 +292,423 @@ def save_figure(fig: Figure, path: str | Path, dpi: float = 150) -> Path:
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=dpi)
     return path
+
+
+# ---- any driveline ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _View:
+    """What plot_driveline draws, from either result type (true or referred speeds)."""
+
+    name: str
+    t: np.ndarray
+    speed: dict[str, np.ndarray]
+    torque: dict[str, np.ndarray]
+    slip: dict[str, np.ndarray]
+    normal_force: dict[str, np.ndarray]
+    band: dict[str, float]
+    contact: dict[str, float]
+    lockup: dict[str, float]
+    window: tuple[float, float] | None
+    referred: bool  # the paper's Result: speeds referred to the gearbox input shaft
+
+
+def _view(result: Result | DrivelineResult) -> _View:
+    if hasattr(result, "reduced"):  # a DrivelineResult
+        from .driveline_metrics import contact_time
+
+        r: Any = result
+        names = r.clutch_names
+        m = r.metrics
+        t_c, t_l = m["contact_time_s"], m["lockup_time_s"]
+        window = None
+        if t_c is not None and math.isfinite(t_c):
+            window = (float(t_c), float(t_l if math.isfinite(t_l) else r.t[-1]))
+        return _View(r.driveline.name, r.t, r.speed, r.torque, r.slip, r.normal_force,
+                     {c.name: c.band_speed for c in r.driveline.clutches},
+                     {c: contact_time(r, c) for c in names}, dict(r.lockup_times), window, False)
+    res: Any = result
+    return _View(res.params.name, res.t, dict(res.speed), dict(res.torque), {"clutch": res.slip_speed},
+                 {"clutch": res.clamp_load}, {"clutch": res.params.clutch.karnopp_band},
+                 {"clutch": res.contact_time}, {"clutch": res.lockup_time}, metric_window(res),
+                 True)
+
+
+def _colours(n: int) -> list[Any]:
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab10" if n <= 10 else "tab20"]
+    return [cmap(i % cmap.N) for i in range(n)]
+
+
+_STYLES = ("-", "--", "-.", ":")
+
+
+def plot_driveline(result: Result | DrivelineResult, fig: Figure | None = None,
+                   t_range: tuple[float, float] | None = None, title: str | None = None, *,
+                   metrics_box: bool = True) -> Figure:
+    """Speeds, torques, slips and normal forces of one engagement of any driveline.
+
+    Four panels share the time axis, each one quantity with its unit (no twin axes): the
+    speed of every body [rpm] (gid ``speed.<body>``; the paper's :class:`Result` refers them
+    to the gearbox input shaft, a :class:`DrivelineResult` gives each body's own, geared
+    bodies included); the torque of every compliance [N m] (``torque.<compliance>``); the
+    slip of every clutch [rpm] on a symmetric log scale with its Karnopp band
+    (``slip.<clutch>``); every clutch's normal force [N] (``normal_force.<clutch>``). Each
+    panel holds exactly those lines (the marks of contact and lock-up are line collections),
+    and each line exactly the result's samples in the time range. The metrics' slip window
+    (the first clutch's contact to its lock-up, or the run's end) is shaded on every panel
+    (gid ``metric_window``).
+
+    ``fig``: a Figure to draw into (cleared first). ``t_range``: (start, end) [s]; by default
+    from 0.1 s before the first clutch contact to the end. ``title``: by default the name of
+    the driveline (or parameter set). ``metrics_box``: a text box of the key metrics.
+    """
+    v = _view(result)
+    n_lines = max(len(v.speed), len(v.torque), 2 * len(v.slip), 1)
+    if fig is None:
+        fig = Figure(figsize=(11.0, 10.0 + 0.12 * max(n_lines - 8, 0)), layout="constrained")
+    else:
+        fig.clear()
+    t = v.t
+    if t_range is None:
+        contacts = [c for c in v.contact.values() if c is not None and math.isfinite(c)]
+        t0 = min(contacts, default=float(t[0])) - LEAD_TIME_S
+        t0, t1 = (max(float(t[0]), t0) if t0 < t[-1] else float(t[0])), float(t[-1])
+    else:
+        t0, t1 = map(float, t_range)
+    if not t1 > t0:
+        raise ValueError(f"t_range must have start < end, got ({t0}, {t1})")
+    sel = (t >= t0) & (t <= t1)
+    ts = t[sel]
+    ax_w, ax_m, ax_s, ax_f = fig.subplots(
+        4, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2.4, 1.8, 1.4]})
+
+    for (body, w), colour, k in zip(v.speed.items(), _colours(len(v.speed)), range(len(v.speed)),
+                                    strict=True):
+        ax_w.plot(ts, w[sel] * RAD_S_TO_RPM, color=colour, ls=_STYLES[k // 10 % 4], lw=1.2,
+                  label=body, gid=f"speed.{body}")
+    ax_w.set_ylabel("speed, referred to\ninput shaft [rpm]" if v.referred else "speed [rpm]")
+    for (name, x), colour, k in zip(v.torque.items(), _colours(len(v.torque)),
+                                    range(len(v.torque)), strict=True):
+        ax_m.plot(ts, x[sel], color=colour, ls=_STYLES[k // 10 % 4], lw=1.1, label=name,
+                  gid=f"torque.{name}")
+    ax_m.set_ylabel("torque in the\ncompliance [N m]")
+    clutch_colours = dict(zip(v.slip, _colours(len(v.slip)), strict=True))
+    bands = []
+    for name, x in v.slip.items():
+        band = v.band[name] * RAD_S_TO_RPM
+        bands.append(band)
+        ax_s.axhspan(-band, band, color=clutch_colours[name], alpha=0.15, lw=0,
+                     gid="karnopp_band")
+        ax_s.plot(ts, x[sel] * RAD_S_TO_RPM, color=clutch_colours[name], lw=1.1,
+                  label=f"{name} (band $\\pm${band:.2g} rpm)", gid=f"slip.{name}")
+    if bands:
+        ax_s.set_yscale("symlog", linthresh=max(10.0 * min(bands), 1e-3), linscale=3.0)
+    ax_s.set_ylabel("slip speed [rpm]\n(symmetric log)")
+    for name, x in v.normal_force.items():
+        ax_f.plot(ts, x[sel], color=clutch_colours[name], lw=1.2, label=name,
+                  gid=f"normal_force.{name}")
+    ax_f.set_ylabel("normal force [N]")
+    ax_f.set_xlabel("time [s]")
+    ax_f.set_xlim(t0, t1)
+    axes = (ax_w, ax_m, ax_s, ax_f)
+
+    if v.window is not None:
+        w0, w1 = v.window
+        if w0 < t1 and w1 > t0:
+            for ax in axes:
+                ax.axvspan(max(w0, t0), min(w1, t1), color="tab:blue", alpha=0.07, lw=0,
+                           zorder=0, gid="metric_window")
+    for name in v.slip:
+        for kind, t_mark, style in (("contact", v.contact[name], "--"),
+                                    ("lock-up", v.lockup[name], "-.")):
+            if t_mark is None or not (math.isfinite(t_mark) and t0 <= t_mark <= t1):
+                continue
+            for ax in axes:
+                ax.vlines(t_mark, 0.0, 1.0, transform=ax.get_xaxis_transform(),
+                          colors=[clutch_colours[name]], linestyles=style, lw=1.0,
+                          gid=f"event.{kind}.{name}")
+            if kind == "lock-up":
+                ax_w.annotate(f"{name} lock-up {t_mark:.3f} s", xy=(t_mark, 1.0),
+                              xycoords=("data", "axes fraction"), xytext=(0, 3),
+                              textcoords="offset points", ha="center", va="bottom",
+                              fontsize="small", color=clutch_colours[name])
+    for ax, kind in zip(axes, ("bodies", "compliances", "clutches", "clutches"), strict=True):
+        handles = ax.get_lines()
+        if handles:
+            ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                      fontsize="small", title=kind, title_fontsize="small", framealpha=0.9,
+                      borderaxespad=0.0)
+        ax.grid(True, color="0.88", lw=0.6)
+        ax.set_axisbelow(True)
+    if metrics_box:
+        shaded = "" if v.window is None else "\nshaded: metric window"
+        # below the bodies' legend (the tallest panel), or the clutches' for many bodies
+        ax_box = ax_w if len(v.speed) <= 12 else ax_s
+        ax_box.text(1.01, 0.0, _metrics_text(result) + shaded, transform=ax_box.transAxes,
+                  ha="left", va="bottom", fontsize="small", family="monospace", gid="metrics",
+                  bbox={"boxstyle": "round,pad=0.4", "fc": "white", "ec": "0.6", "alpha": 0.92})
+    if title is None:
+        title = f"Clutch take-up: {v.name}"
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+# ---- the driveline's schematic -------------------------------------------------------------
+_PITCH_X, _PITCH_Y = 2.7, 2.3  # layer and row spacing [data units]
+_BOX_H, _BOX_W = 0.7, (0.4, 1.0)  # box height; box width range (log inertia)
+_INCH_PER_UNIT = 0.6
+_BODY_COLOUR, _EDGE_COLOUR = "#d7e3f1", "0.2"
+_LABEL_BOX = {"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.85}
+_KIND_COLOURS = {"compliance": "tab:blue", "clutch": "tab:red", "gear": "tab:green",
+                 "source": "tab:purple"}
+
+
+def schematic_layout(driveline: Driveline) -> dict[str, tuple[int, int, int]]:
+    """Body name -> (layer, row, rows in the layer) of the schematic.
+
+    The layer is the breadth-first depth from the driveline's first body over the compliances,
+    clutches and gears (the graph is connected, Driveline checks it); bodies of one layer are
+    rows, ordered by the mean row of their neighbours in the layer before, then in the order
+    the search met them.
+    """
+    names = [b.name for b in driveline.bodies]
+    adj: dict[str, list[str]] = {n: [] for n in names}
+    joints: list[Any] = [*driveline.compliances, *driveline.clutches, *driveline.gears]
+    for e in joints:
+        adj[e.first].append(e.second)
+        adj[e.second].append(e.first)
+    depth = {names[0]: 0}
+    order = [names[0]]
+    for n in order:  # grows while iterated: breadth first
+        for m in adj[n]:
+            if m not in depth:
+                depth[m] = depth[n] + 1
+                order.append(m)
+    for n in names:  # not reached (cannot happen for a valid driveline): a layer of their own
+        if n not in depth:
+            depth[n] = max(depth.values()) + 1
+            order.append(n)
+    layers: dict[int, list[str]] = {}
+    for n in order:
+        layers.setdefault(depth[n], []).append(n)
+    pos: dict[str, float] = {}
+    out: dict[str, tuple[int, int, int]] = {}
+    for d in sorted(layers):
+        members = layers[d]
+
+        def key(n: str, d: int = d) -> tuple[float, int]:
+            before = [pos[m] for m in adj[n] if depth[m] == d - 1 and m in pos]
+            return (sum(before) / len(before) if before else 0.0, order.index(n))
+
+        members.sort(key=key)
+        for i, n in enumerate(members):
+            pos[n] = i - (len(members) - 1) / 2.0
+            out[n] = (d, i, len(members))
+    return out
+
+
+def _zigzag(length: float, teeth: int = 6, amplitude: float = 0.16) -> np.ndarray:
+    """A zig-zag spring along +u from -length/2 to +length/2: points (u, v)."""
+    u = np.linspace(-length / 2, length / 2, 2 * teeth + 1)
+    v = np.zeros_like(u)
+    v[1:-1:2], v[2:-1:2] = amplitude, -amplitude
+    return np.column_stack([u, v])
+
+
+def plot_driveline_schematic(driveline: Driveline, ax: Any = None, *,
+                             title: str | None = None) -> Any:
+    """A schematic of the driveline; returns the Axes (a new figure's unless ``ax``).
+
+    Bodies are boxes (gid ``body.<name>``; width growing with the logarithm of the inertia,
+    labelled with name and inertia), compliances zig-zag springs (``compliance.<name>``),
+    clutches the two-plate symbol (``clutch.<name>``), gears two meshing circles with the ratio
+    (``gear.<name>``), torque sources arrows into their body (``source.<name>``); each has one
+    such artist and one label, a Text with gid ``label.<kind>.<name>``. The layout is layered
+    left to right by breadth-first depth from the first body, parallel branches stacked
+    (:func:`schematic_layout`).
+    """
+    from matplotlib.patches import FancyArrowPatch, PathPatch, Rectangle
+    from matplotlib.path import Path as MPath
+
+    layout = schematic_layout(driveline)
+    n_layers = 1 + max(d for d, _, _ in layout.values())
+    n_rows = max(k for _, _, k in layout.values())
+    if ax is None:
+        width = max(n_layers * _PITCH_X + 0.6, 6.0) * _INCH_PER_UNIT
+        height = (n_rows * _PITCH_Y + 1.2) * _INCH_PER_UNIT
+        fig = Figure(figsize=(width, height), layout="constrained")
+        ax = fig.add_subplot()
+    inertia = {b.name: b.inertia for b in driveline.bodies}
+    lo, hi = math.log10(min(inertia.values())), math.log10(max(inertia.values()))
+    box: dict[str, tuple[float, float, float]] = {}  # centre x, y and width
+    for body in driveline.bodies:
+        d, i, k = layout[body.name]
+        frac = 0.5 if hi == lo else (math.log10(body.inertia) - lo) / (hi - lo)
+        w = _BOX_W[0] + frac * (_BOX_W[1] - _BOX_W[0])
+        x, y = d * _PITCH_X, ((k - 1) / 2.0 - i) * _PITCH_Y
+        box[body.name] = (x, y, w)
+        ax.add_patch(Rectangle((x - w / 2, y - _BOX_H / 2), w, _BOX_H, fc=_BODY_COLOUR,
+                               ec=_EDGE_COLOUR, lw=1.2, zorder=3, gid=f"body.{body.name}"))
+        ax.text(x, y + _BOX_H / 2 + 0.08, f"{body.name}\n{body.inertia:.3g} kg m$^2$",
+                ha="center", va="bottom", fontsize=7.5, zorder=5, gid=f"label.body.{body.name}",
+                bbox=_LABEL_BOX)
+
+    # ---- elements: route, then the symbol on one straight piece ---------------------------
+    elements: list[tuple[str, Any]] = [("compliance", c) for c in driveline.compliances]
+    elements += [("clutch", c) for c in driveline.clutches]
+    elements += [("gear", g) for g in driveline.gears]
+    pairs: dict[frozenset[str], list[int]] = {}
+    for k, (_, e) in enumerate(elements):
+        pairs.setdefault(frozenset((e.first, e.second)), []).append(k)
+    fan_out: dict[str, int] = {}
+    fan_in: dict[str, int] = {}
+    for _, e in elements:
+        a, b = _oriented(e.first, e.second, layout)
+        if layout[a][0] != layout[b][0]:
+            fan_out[a] = fan_out.get(a, 0) + 1
+            fan_in[b] = fan_in.get(b, 0) + 1
+    for k, (kind, e) in enumerate(elements):
+        a, b = _oriented(e.first, e.second, layout)
+        group = pairs[frozenset((a, b))]
+        # parallel elements of one pair of bodies: rungs of a ladder, 1.1 units apart
+        off = (group.index(k) - (len(group) - 1) / 2.0) * 1.1
+        xa, ya, wa = box[a]
+        xb, yb, wb = box[b]
+        colour = _KIND_COLOURS[kind]
+        # the route: polyline ``before`` from a to the symbol's piece, ``after`` on to b
+        same_layer = layout[a][0] == layout[b][0]
+        if same_layer:  # a vertical connection, the symbol clear of the lower body's label
+            p = np.array([xa, ya - _BOX_H / 2])
+            q = np.array([xb, yb + _BOX_H / 2])
+            before, after = [p], [q + np.array([0.0, 0.55]), q]
+        else:
+            p = np.array([xa + wa / 2, ya])
+            q = np.array([xb - wb / 2, yb])
+            if abs(ya - yb) < 1e-9:
+                before, after = [p], [q]
+            elif fan_out.get(a, 0) <= 1 and fan_in.get(b, 0) > 1:  # symbol on a's side
+                xm = q[0] - 0.2
+                before, after = [p], [np.array([xm, p[1]]), np.array([xm, q[1]]), q]
+            else:  # symbol on b's side
+                xm = p[0] + 0.2
+                before, after = [p, np.array([xm, p[1]]), np.array([xm, q[1]])], [q]
+        s0, s1 = before[-1], after[0]
+        length = float(np.hypot(*(s1 - s0)))
+        u = (s1 - s0) / length
+        n = np.array([-u[1], u[0]])
+        if off:  # a rung: the symbol's piece moved sideways, joined at both ends
+            r0, r1 = s0 + 0.12 * u, s1 - 0.12 * u
+            before += [r0, r0 + off * n]
+            after = [r1 + off * n, r1, *after]
+            s0, s1 = before[-1], after[0]
+            length -= 0.24
+        mid = (s0 + s1) / 2.0
+        span = min(0.8, 0.7 * length)
+        before.append(mid - span / 2 * u)
+        after.insert(0, mid + span / 2 * u)
+        for piece in (before, after):
+            pts = np.array(piece)
+            ax.plot(pts[:, 0], pts[:, 1], color="0.25", lw=1.2, zorder=1, gid="shaft")
+
+        def at(local: np.ndarray, u: np.ndarray = u, n: np.ndarray = n,
+               mid: np.ndarray = mid) -> np.ndarray:
+            return mid + np.outer(local[:, 0], u) + np.outer(local[:, 1], n)
+
+        if kind == "compliance":
+            z = at(np.vstack([[-span / 2, 0.0], _zigzag(span * 0.8), [span / 2, 0.0]]))
+            ax.plot(z[:, 0], z[:, 1], color=colour, lw=1.4, zorder=2, gid=f"compliance.{e.name}")
+            extent = 0.16
+            s = e.spring
+            spec = f"k = {_num(s.stiffness)} N m/rad" if s.is_linear else \
+                f"k(0) = {_num(s.stiffness_at_zero)} N m/rad\n{len(s.drive)}+{len(s.coast)} stages"
+        elif kind == "clutch":
+            th, h, g = 0.08, 0.6, 0.07
+            verts: list[np.ndarray] = []
+            codes: list[Any] = []
+            for c in (-(g / 2 + th / 2), g / 2 + th / 2):
+                rect = at(np.array([[c - th / 2, -h / 2], [c + th / 2, -h / 2],
+                                    [c + th / 2, h / 2], [c - th / 2, h / 2],
+                                    [c - th / 2, -h / 2]]))
+                verts.extend(rect)
+                codes.extend([MPath.MOVETO] + [MPath.LINETO] * 3 + [MPath.CLOSEPOLY])
+            for end in (-span / 2, span / 2):  # the shafts up to the plates
+                ax.plot(*at(np.array([[end, 0.0], [np.sign(end) * g / 2, 0.0]])).T,
+                        color="0.25", lw=1.2, zorder=1.6)
+            ax.add_patch(PathPatch(MPath(np.array(verts), codes), fc=colour, ec="0.15", lw=0.8,
+                                   zorder=3, gid=f"clutch.{e.name}"))
+            extent = h / 2
+            spec = f"R = {e.radius:g} m, lining {e.lining.name}"
+        else:  # gear: two circles touching at the middle, radii as 1 : sqrt(ratio)
+            r1 = 0.17
+            r2 = float(np.clip(r1 * math.sqrt(abs(e.ratio)), 0.08, 0.36))
+            c1, c2 = at(np.array([[-r1, 0.0]]))[0], at(np.array([[r2, 0.0]]))[0]
+            ax.plot(*np.array([at(np.array([[-span / 2, 0.0]]))[0], c1]).T, color="0.25",
+                    lw=1.2, zorder=1.6)
+            ax.plot(*np.array([c2, at(np.array([[span / 2, 0.0]]))[0]]).T, color="0.25",
+                    lw=1.2, zorder=1.6)
+            both = MPath.make_compound_path(
+                *(MPath.circle((float(c[0]), float(c[1])), r) for c, r in ((c1, r1), (c2, r2))))
+            ax.add_patch(PathPatch(both, fc="#cfe8cf", ec=colour, lw=1.3, zorder=3,
+                                   gid=f"gear.{e.name}"))
+            extent = max(r1, r2)
+            spec = f"i = {e.ratio:g}"
+        # the outer side of a rung, else below (right of a vertical connection)
+        side = n if off > 0 or (same_layer and not off) else -n
+        label_at = mid + side * (extent + 0.08)
+        ha, va = _align(side)
+        ax.text(label_at[0], label_at[1], f"{e.name}\n{spec}", ha=ha, va=va, fontsize=6.8,
+                color=colour, zorder=2.5, gid=f"label.{kind}.{e.name}", bbox=_LABEL_BOX)
+
+    # ---- torque sources: an arrow up into the body --------------------------------------
+    per_body: dict[str, int] = {}
+    for src in driveline.sources:
+        x, y, w = box[src.body]
+        j = per_body.get(src.body, 0)
+        per_body[src.body] = j + 1
+        xs = x - w / 4 + j * 0.3
+        tail, head = (xs, y - _BOX_H / 2 - 0.6), (xs, y - _BOX_H / 2)
+        ax.add_patch(FancyArrowPatch(tail, head, arrowstyle="-|>", mutation_scale=12,
+                                     color=_KIND_COLOURS["source"], lw=1.6, zorder=4,
+                                     gid=f"source.{src.name}"))
+        kind_text = "engine map" if hasattr(src.torque, "throttle_signal") else "torque"
+        ax.text(xs, tail[1] - 0.05, f"{src.name}\n({kind_text})", ha="center", va="top",
+                fontsize=6.8, color=_KIND_COLOURS["source"], zorder=5,
+                gid=f"label.source.{src.name}")
+
+    xs_all = [x for x, _, _ in box.values()]
+    ys_all = [y for _, y, _ in box.values()]
+    ax.set_xlim(min(xs_all) - 0.9, max(xs_all) + 0.9)
+    ax.set_ylim(min(ys_all) - 1.25, max(ys_all) + 1.0)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    red = driveline.reduce()
+    if title is None:
+        title = (f"driveline {driveline.name}: {len(driveline.bodies)} bodies, "
+                 f"{red.degrees_of_freedom} degrees of freedom"
+                 + (" after the gear reduction" if driveline.gears else ""))
+    if title:
+        ax.set_title(title, fontsize="medium")
+    ax.text(0.0, 0.0, "box width ~ log inertia; springs: compliances; plates: clutches; "
+                      "circles: gears; arrows: torque sources",
+            transform=ax.transAxes, fontsize=6.5, color="0.4", va="bottom", gid="legend_note")
+    return ax
+
+
+def _oriented(a: str, b: str, layout: dict[str, tuple[int, int, int]]) -> tuple[str, str]:
+    """(left or upper, right or lower) of two bodies."""
+    return (a, b) if (layout[a][0], layout[a][1]) <= (layout[b][0], layout[b][1]) else (b, a)
+
+
+def _num(x: float) -> str:
+    """Three significant digits, a short exponent: 8.59e3."""
+    return f"{x:.3g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+
+
+def _align(direction: np.ndarray) -> tuple[str, str]:
+    """Text alignment for a label placed in ``direction`` from its anchor."""
+    dx, dy = float(direction[0]), float(direction[1])
+    if abs(dy) >= abs(dx):
+        return "center", ("top" if dy < 0 else "bottom")
+    return ("left" if dx > 0 else "right"), "center"
