@@ -46,8 +46,11 @@ exp(integral of the growth rate dt) over the slip window, cushion contact to loc
 Modules (private; every public name is importable from ``clutchjudder.stability``):
 ``_criterion`` (Eq. 1-2 and the damping units), ``_linearisation`` (the linearised chain,
 along an engagement), ``_growth`` (growth of simulated oscillations, validation),
-``_maps`` (maps and sensitivities), ``_plots`` (the figures: the only one that imports
-matplotlib, inside the functions that draw) and ``_analysis`` (:func:`analyse`).
+``_maps`` (maps and sensitivities), ``_driveline`` (any driveline linearised about a slipping
+operating point, one friction element per slipping clutch, with each clutch's critical
+slope: :func:`linearise_driveline`, :func:`linearise_driveline_at`), ``_plots`` (the
+figures: the only one that imports matplotlib, inside the functions that draw) and
+``_analysis`` (:func:`analyse`).
 """
 
 from __future__ import annotations
@@ -66,6 +69,15 @@ from ._criterion import (
     paper_criterion,
     torsional_to_translational,
     translational_to_torsional,
+)
+from ._driveline import (
+    DRIVELINE_CLUTCH_STATES,
+    ClutchLinearisation,
+    DrivelineStability,
+    OperatingPoint,
+    linearise_driveline,
+    linearise_driveline_at,
+    operating_point_from_result,
 )
 from ._growth import (
     ENVELOPE_FREQUENCY_RTOL,
@@ -111,14 +123,17 @@ from ._plots import (  # noqa: F401  (private names the tests use)
 )
 
 __all__ = [
-    "Criterion", "ELEMENTS", "ENVELOPE_FREQUENCY_RTOL", "ENVELOPE_GROWTH_RTOL",
+    "ClutchLinearisation", "Criterion", "DRIVELINE_CLUTCH_STATES", "DrivelineStability",
+    "ELEMENTS", "ENVELOPE_FREQUENCY_RTOL", "ENVELOPE_GROWTH_RTOL",
     "EngagementStability", "FIT_FREQUENCY_RTOL", "FIT_GROWTH_RTOL", "FRICTION_STATES",
-    "GrowthEstimate", "GrowthValidation", "LinearStability", "MAX_SLIP_SPEED", "PAPER_SLIP_SPEED",
+    "GrowthEstimate", "GrowthValidation", "LinearStability", "MAX_SLIP_SPEED", "OperatingPoint",
+    "PAPER_SLIP_SPEED",
     "SENSITIVITY_METRICS", "STUCK_DAMPING", "Sensitivity", "StabilityMap", "UNCAPPED_LOAD_FRACTION",
     "along_engagement", "analyse", "clamp_load_sensitivity", "constant_slope_case",
     "default_clamp_load", "envelope_growth",
     "equivalent_damping", "friction_damping", "ideal_slip_amplification", "linearise",
-    "map_slip_load", "map_slope_damping", "paper_criterion", "plot_engagement_stability",
+    "linearise_driveline", "linearise_driveline_at", "map_slip_load", "map_slope_damping",
+    "operating_point_from_result", "paper_criterion", "plot_engagement_stability",
     "plot_friction_curves", "plot_growth_validation", "plot_map", "plot_maps", "plot_sensitivity",
     "release_time_sensitivity", "sensitivity", "standard_validations", "torsional_to_translational",
     "translational_to_torsional", "validate_growth",
