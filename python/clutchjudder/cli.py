@@ -4,13 +4,19 @@ Examples::
 
     clutchjudder simulate --lining B
     clutchjudder simulate --params my_clutch.toml --plot take_up.png --json take_up.json
+    clutchjudder simulate --driveline dual-clutch-launch --csv launch.csv --parquet launch.parquet
+    clutchjudder simulate --driveline my_driveline.toml --method bdf --t-end 3
+    clutchjudder driveline front-wheel-drive --plot fwd.png
+    clutchjudder driveline --list-presets
     clutchjudder params --lining C --save my_clutch.toml
     clutchjudder reproduce --out paper_results
     clutchjudder stability --lining B --out stability_B
     clutchjudder sweep examples/tolerance_sweep.toml --out tolerance_out [--resume]
     clutchjudder sweep-report tolerance_out
 
-Bad parameters, a failed integration or an unreadable file are reported as one
+``--driveline`` takes a driveline TOML file or the name of a preset (``--list-presets`` of
+``clutchjudder driveline`` lists them; a file named like a preset needs a path such as
+``./paper``). Bad parameters, a failed integration or an unreadable file are reported as one
 ``error: ...`` line on stderr with exit code 2.
 """
 
@@ -19,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 import tomllib
@@ -30,6 +37,7 @@ from ._common import SUFFIX_UNITS as _SUFFIX_UNITS
 from ._common import json_ready as _json_ready
 from .errors import IntegrationError, ParameterError
 from .friction import PAPER_LININGS
+from .parameters import SOLVER_METHODS
 from .topology import STIFFNESS_READINGS
 
 EXIT_ERROR = 2
@@ -89,14 +97,44 @@ def build_parser() -> argparse.ArgumentParser:
                        help="load the parameter set from a TOML file")
 
     sim = sub.add_parser("simulate", help="simulate one engagement and print its metrics",
-                         description="Simulate one clutch engagement and print its metrics.")
+                         description="Simulate one clutch engagement of the paper's driveline "
+                                     "(--lining, --reading, --params) or of any driveline "
+                                     "(--driveline) and print its metrics.")
     add_param_source(sim)
+    sim.add_argument("--driveline", metavar="FILE.toml|PRESET",
+                     help="simulate this driveline (a TOML file or a preset name, see "
+                          "'clutchjudder driveline --list-presets') instead of the paper "
+                          "parameters; not with --lining, --reading or --params")
     sim.add_argument("--t-end", type=float, metavar="S", help="end time [s]")
     sim.add_argument("--rtol", type=float, metavar="X", help="relative tolerance [-]")
     sim.add_argument("--atol", type=float, metavar="X", help="absolute tolerance [rad, rad/s]")
     sim.add_argument("--output-rate", type=float, metavar="HZ", help="output samples per second")
+    sim.add_argument("--method", choices=tuple(SOLVER_METHODS),
+                     help="integration method (default auto: the exponential integrator)")
     sim.add_argument("--plot", metavar="FILE", help="save the engagement figure (png, pdf, svg)")
     sim.add_argument("--json", metavar="FILE", help="write the result summary as JSON")
+    sim.add_argument("--csv", metavar="FILE",
+                     help="write the time series as CSV: one column per quantity, the unit in "
+                          "each column name (speed_flywheel_rad_s, torque_damper_Nm, ...)")
+    sim.add_argument("--parquet", metavar="FILE",
+                     help="write the time series as Parquet (the columns of --csv)")
+
+    dl = sub.add_parser(
+        "driveline", help="print a driveline's bodies, elements, reduction and natural "
+                          "frequencies; draw its schematic",
+        description="Print the summary of a driveline (a TOML file or a preset): its bodies, "
+                    "compliances, clutches, gears and sources, the reduced inertias after the "
+                    "gear reduction, the degrees of freedom and the natural frequencies with "
+                    "the clutches locked and free; --plot draws its schematic.")
+    dl.add_argument("driveline", nargs="?", metavar="FILE.toml|PRESET",
+                    help="a driveline TOML file or a preset name")
+    dl.add_argument("--list-presets", action="store_true",
+                    help="list the preset drivelines and exit")
+    dl.add_argument("--plot", metavar="FILE", help="save the schematic (png, pdf, svg)")
+    dl.add_argument("--dpi", type=_dpi, default=150,
+                    help="resolution of --plot, 10 to 1000 (default 150)")
+    dl.add_argument("--save", metavar="FILE.toml",
+                    help="also write the driveline as TOML (a preset to edit)")
 
     par = sub.add_parser("params", help="print the parameters with units and sources",
                          description="Print the provenance table of a parameter set, or save "
@@ -187,21 +225,7 @@ def _print_summary(result, wall_s: float, out) -> None:
     for line in _table(_metric_rows(result.metrics), "<><"):
         print(line, file=out)
     print(file=out)
-    method = {"auto": "exponential: linear part exact, friction collocated",
-              "imex": "Verner 8(7) while slipping, IMEX ARK5(4) in the Karnopp band",
-              "bdf": "CVODES BDF", "erk": "Verner 8(7)"}[p.solver.method]
-    print(f"solver ({method}, rtol {p.solver.rtol:g}, atol {p.solver.atol:g})", file=out)
-    solver = [("steps", f"{s.steps:d}"),
-              ("of them Runge-Kutta", f"{s.explicit_steps:d}"),
-              ("of them exponential", f"{s.exponential_steps:d}"),
-              ("RHS evaluations", f"{s.rhs_evals:d}"),
-              ("Jacobian evaluations", f"{s.jacobian_evals:d}"),
-              ("error-test failures", f"{s.error_test_failures:d}"),
-              ("nonlinear convergence failures", f"{s.nonlinear_convergence_failures:d}"),
-              ("restarts at events", f"{s.restarts:d}"),
-              ("wall time", f"{wall_s * 1e3:.1f} ms")]
-    for line in _table(solver, "<>"):
-        print(line, file=out)
+    _print_solver(s, p.solver, wall_s, out)
 
 
 def _read_toml(loader, path, what: str, malformed: bool = False):
@@ -226,33 +250,162 @@ def _read_toml(loader, path, what: str, malformed: bool = False):
 
 
 # ---- commands -----------------------------------------------------------------------------
-def _cmd_simulate(args: argparse.Namespace) -> int:
+def _driveline(text: str):
+    """--driveline: a preset by name, else a TOML file."""
+    from .driveline import PRESETS, load_driveline, preset
+
+    if text in PRESETS:
+        return preset(text)
+    if not os.path.exists(text) and not text.endswith(".toml") and os.sep not in text:
+        raise _CliError(f"no driveline file or preset named {text!r} (presets: "
+                        f"{', '.join(PRESETS)}; a file needs its path)")
+    return _read_toml(load_driveline, text, "driveline file", malformed=True)
+
+
+def _solver_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    return {k: v for k, v in (("t_end", args.t_end), ("output_rate_hz", args.output_rate),
+                              ("rtol", args.rtol), ("atol", args.atol),
+                              ("method", args.method)) if v is not None}
+
+
+def _simulate(args: argparse.Namespace):
+    """Run the simulation the options ask for: the paper parameters or a driveline."""
+    from .parameters import SolverOptions
     from .simulate import simulate
 
+    overrides = _solver_overrides(args)
+    if args.driveline is not None:
+        given = [o for o, v in (("--lining", args.lining), ("--reading", args.reading),
+                                ("--params", args.params)) if v is not None]
+        if given:
+            raise _CliError(f"--driveline sets its own bodies and clutches; not with "
+                            f"{', '.join(given)}")
+        return simulate(_driveline(args.driveline), solver=SolverOptions(**overrides))
     params = _parameters(args)
+    if overrides:
+        params = params.replace(**{f"solver.{k}": v for k, v in overrides.items()})
+    return simulate(params)
+
+
+def _print_driveline_summary(result, wall_s: float, out) -> None:
+    d, red, s = result.driveline, result.reduced, result.solver
+    print(f"{_version_string()}: simulate", file=out)
+    print(file=out)
+    head = [("driveline", d.name),
+            ("bodies", f"{len(d.bodies)} ({red.degrees_of_freedom} degrees of freedom after "
+                       f"the gear reduction)"),
+            ("clutches", ", ".join(f"{c.name} ({c.lining.name}, {c.friction_model})"
+                                   for c in d.clutches) or "none"),
+            ("time span", f"0 .. {s.t_end:g} s, output at {s.output_rate_hz:g} Hz")]
+    for line in _table(head, "<<", indent=""):
+        print(line, file=out)
+    print(file=out)
+    print(f"metrics (clutch {result.clutch_names[0]}, judder torque at "
+          f"{d.outputs.judder_compliance})" if result.clutch_names else "metrics", file=out)
+    for line in _table(_metric_rows(result.metrics), "<><"):
+        print(line, file=out)
+    if len(result.clutch_names) > 1:
+        print(file=out)
+        print("lock-up per clutch", file=out)
+        rows = [(c, _fmt_num(t, ".4f"), "s") for c, t in result.lockup_times.items()]
+        for line in _table(rows, "<><"):
+            print(line, file=out)
+    print(file=out)
+    _print_solver(result.stats, s, wall_s, out)
+
+
+_METHOD_TEXT = {"auto": "exponential: linear part exact, friction collocated",
+                "imex": "Verner 8(7) while slipping, IMEX ARK5(4) in the Karnopp band",
+                "bdf": "CVODES BDF", "erk": "Verner 8(7)"}
+
+
+def _print_solver(s, options, wall_s: float, out) -> None:
+    print(f"solver ({_METHOD_TEXT[options.method]}, rtol {options.rtol:g}, "
+          f"atol {options.atol:g})", file=out)
+    solver = [("steps", f"{s.steps:d}"),
+              ("of them Runge-Kutta", f"{s.explicit_steps:d}"),
+              ("of them exponential", f"{s.exponential_steps:d}"),
+              ("RHS evaluations", f"{s.rhs_evals:d}"),
+              ("Jacobian evaluations", f"{s.jacobian_evals:d}"),
+              ("error-test failures", f"{s.error_test_failures:d}"),
+              ("nonlinear convergence failures", f"{s.nonlinear_convergence_failures:d}"),
+              ("restarts at events", f"{s.restarts:d}"),
+              ("wall time", f"{wall_s * 1e3:.1f} ms")]
+    for line in _table(solver, "<>"):
+        print(line, file=out)
+
+
+def _writing(path: str, write) -> Any:
+    """Run ``write()``; a file that cannot be written is one error line."""
+    try:
+        return write()
+    except OSError as e:
+        raise _CliError(f"cannot write {path}: {e.strerror or e}") from None
+    except ImportError as e:  # pyarrow missing for Parquet
+        raise _CliError(f"cannot write {path}: {e}") from None
+    except ValueError as e:  # e.g. an unknown image format
+        raise _CliError(f"cannot write {path}: {e}") from None
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
-    result = simulate(params, t_end=args.t_end, output_rate_hz=args.output_rate,
-                      rtol=args.rtol, atol=args.atol)
+    result = _simulate(args)
     wall = time.perf_counter() - t0
-    _print_summary(result, wall, sys.stdout)
+    if hasattr(result, "params"):
+        _print_summary(result, wall, sys.stdout)
+    else:
+        _print_driveline_summary(result, wall, sys.stdout)
+    written: list[tuple[str, Any]] = []
     if args.json:
-        try:
+        def write_json() -> str:
             with open(args.json, "w") as fh:
                 json.dump(_json_ready(result.summary()), fh, indent=2, allow_nan=False)
                 fh.write("\n")
-        except OSError as e:
-            raise _CliError(f"cannot write {args.json}: {e.strerror or e}") from None
-        print(f"\nwrote summary to {args.json}")
-    if args.plot:
-        from .plotting import plot_engagement, save_figure
+            return args.json
 
-        try:
-            written = save_figure(plot_engagement(result), args.plot)
-        except OSError as e:
-            raise _CliError(f"cannot write {args.plot}: {e.strerror or e}") from None
-        except ValueError as e:  # e.g. an unknown image format
-            raise _CliError(f"cannot write {args.plot}: {e}") from None
-        print(f"{'' if args.json else chr(10)}wrote figure to {written}")
+        written.append(("summary", _writing(args.json, write_json)))
+    if args.csv:
+        from .tables import write_csv
+
+        written.append(("time series", _writing(args.csv, lambda: write_csv(result, args.csv))))
+    if args.parquet:
+        from .tables import write_parquet
+
+        written.append(("time series", _writing(args.parquet,
+                                                lambda: write_parquet(result, args.parquet))))
+    if args.plot:
+        from .plotting import save_figure
+
+        written.append(("figure", _writing(args.plot,
+                                           lambda: save_figure(result.plot(), args.plot))))
+    for i, (what, path) in enumerate(written):
+        print(f"{'' if i else chr(10)}wrote {what} to {path}")
+    return 0
+
+
+def _cmd_driveline(args: argparse.Namespace) -> int:
+    from .driveline import PRESETS, preset
+
+    if args.list_presets:
+        rows = [(name, (preset(name).description.strip().splitlines() or [""])[0])
+                for name in PRESETS]
+        for line in _table(rows, "<<", indent=""):
+            print(line)
+        return 0
+    if args.driveline is None:
+        raise _CliError("driveline: give a driveline file or preset name, or --list-presets")
+    d = _driveline(args.driveline)
+    print(d.summary())
+    if args.save:
+        from .driveline import save_driveline
+
+        print(f"\nwrote {d.name!r} to {_writing(args.save, lambda: save_driveline(d, args.save))}")
+    if args.plot:
+        from .plotting import plot_driveline_schematic, save_figure
+
+        ax = plot_driveline_schematic(d)
+        path = _writing(args.plot, lambda: save_figure(ax.figure, args.plot, dpi=args.dpi))
+        print(f"{'' if args.save else chr(10)}wrote schematic to {path}")
     return 0
 
 
@@ -615,6 +768,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _ANALYSIS_COMMANDS[args.command](args)
         if args.command == "simulate":
             return _cmd_simulate(args)
+        if args.command == "driveline":
+            return _cmd_driveline(args)
         return _cmd_params(args)
     except (_CliError, ParameterError, IntegrationError) as e:
         print("error: " + " ".join(str(e).splitlines()), file=sys.stderr)  # one line, always
