@@ -615,8 +615,9 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
       }
       // Several switches at one instant are settled together: the stuck set is chosen once,
       // from the torque balance of every locked group (resolve_stuck).
-      if (resolve) resolve_stuck(d, t, y.data(), U.mode, U.cons, candidates);
-      else build_constraints(d, U.mode, U.cons);
+      // Any switch can change what a stuck element must hold: the stuck set is checked always.
+      (void)resolve;
+      resolve_stuck(d, t, y.data(), U.mode, U.cons, candidates);
       ++roots_found;
     }
     record_changes(d, before, U.mode, t, st.events);

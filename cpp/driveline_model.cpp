@@ -50,7 +50,7 @@ void Driveline::finalize() {
       w.b = c.b;
       w.ratio = c.ratio;
       w.clutch = false;
-      w.scale = std::fabs(c.scale);
+      w.scale = 1.0;  // its capacity H comes reduced (H |fa|, the gear reduction), like its torque
       w.exact = true;
       w.normal = NormalConstant;
       w.constant_torque = c.hysteresis;
@@ -508,7 +508,9 @@ int resolve_stuck(const Driveline& d, double t, double* y, Mode& mode, Constrain
       const Friction& fe = d.friction[static_cast<std::size_t>(e)];
       const double hold = std::fabs(F.torque[e]) / fe.scale;
       const double cap = fe.static_capacity(F.load[e]);
-      if (hold <= cap + 1e-10 * fe.torque_scale) continue;
+      // No tolerance here: a break-away root is located where the holding torque is past the
+      // capacity by its shift (root_shifts), so the element it found is released.
+      if (hold <= cap) continue;
       const double ratio = cap > 0.0 ? hold / cap : std::numeric_limits<double>::infinity();
       if (worst < 0 || ratio > worst_ratio) {
         worst = e;

@@ -137,7 +137,7 @@ struct Compliance : Element {
   DamperCurve spring;   // stages, breaks and anchors as in model.hpp (torque(0) = 0)
   double damping = 0.0;  // [N m s/rad]
   double scale = 1.0;    // true twist = scale * twist, true torque = torque / scale (gear reduction)
-  double hysteresis = 0.0;  // dry-friction washer torque H [N m] (true units); 0: none
+  double hysteresis = 0.0;  // dry-friction washer torque H |scale| [N m, reduced]; 0: none
   int washer = -1;       // index of its hysteresis washer among the friction elements, or -1
 };
 

@@ -4,6 +4,11 @@ The samples are simulated in C++ on a pool of threads (GIL released, one reusabl
 workspace per thread) and only their metrics are kept (and, when asked, rows decimated to a
 coarser rate), so memory does not grow with the trajectories. Results are bit-identical
 whatever the number of threads, and identical to ``simulate(p).metrics``.
+
+Samples may be the paper's parameters or any :class:`~clutchjudder.driveline.Driveline`: the
+paper's chain (parameters, or a driveline in its form) runs in the native batch; other
+drivelines on a pool of Python threads, each engagement on the general core with the GIL
+released and its metrics computed in Python (driveline_metrics), in sample order.
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,8 +24,11 @@ from . import _core
 from ._fields import is_number
 from .errors import ParameterError
 from .metrics import METRIC_NAMES
-from .parameters import OUTPUT_COLUMNS, SOLVER_METHODS, ClutchParameters
+from .parameters import OUTPUT_COLUMNS, SOLVER_METHODS, ClutchParameters, SolverOptions
 from .simulate import failure_message, output_times
+
+if TYPE_CHECKING:
+    from .driveline import Driveline
 
 # What one call may hold: each thread's output grid (t_end x output_rate_hz rows of 33
 # doubles, <= 2e6 rows by SolverOptions) and the traces twice (native, then the result).
@@ -72,10 +81,11 @@ def _check_memory(rows: int, stride: int, threads_used: int, n: int, threads: in
                          f"{estimate}: use fewer threads or a coarser solver.output_rate_hz")
 
 
-def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = None,
-              trace_rate_hz: float | None = None) -> BatchResult:
-    """Simulate every parameter set; ``threads`` (an integer 1 to 256) defaults to the
-    machine's cores.
+def run_batch(params_list: Sequence[ClutchParameters | Driveline], threads: int | None = None,
+              trace_rate_hz: float | None = None, solver: SolverOptions | None = None) -> BatchResult:
+    """Simulate every parameter set or driveline; ``threads`` (an integer 1 to 256) defaults
+    to the machine's cores. ``solver``: the solver options of the drivelines (default
+    :class:`SolverOptions`); parameter sets carry their own.
 
     Samples with different solver options are run in separate native batches. With
     ``trace_rate_hz`` [Hz] (finite, > 0), every sample's output rows decimated to about that
@@ -92,9 +102,23 @@ def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = Non
                                           0 < trace_rate_hz < float("inf")):
         raise ParameterError("trace_rate_hz", trace_rate_hz, "must be a finite number > 0",
                              "Hz")
-    for i, p in enumerate(params_list):
-        if not isinstance(p, ClutchParameters):
-            raise TypeError(f"params_list[{i}] is {type(p).__name__}, not ClutchParameters")
+    if solver is not None and not isinstance(solver, SolverOptions):
+        raise ParameterError("solver", solver, "must be a SolverOptions")
+    from .driveline import Driveline
+
+    general: list[int] = []
+    samples: list[Any] = list(params_list)
+    for i, p in enumerate(samples):
+        if isinstance(p, Driveline):
+            paper = p.to_parameters()
+            if paper is None:
+                general.append(i)
+            else:  # the paper's chain: the native batch
+                samples[i] = paper if solver is None else paper.replace(solver=solver)
+        elif not isinstance(p, ClutchParameters):
+            raise TypeError(f"params_list[{i}] is {type(p).__name__}, not ClutchParameters or a "
+                            "Driveline")
+    params_list = samples
     metrics = np.full((n, len(METRIC_NAMES)), np.nan)
     flag = np.zeros(n, dtype=int)
     flag_name = ["SUCCESS"] * n
@@ -104,7 +128,13 @@ def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = Non
     traces = None
 
     groups: dict[tuple, list[int]] = {}
+    if general:
+        traces = _run_general(params_list, general, solver or SolverOptions(), threads,
+                              trace_rate_hz, metrics, flag, flag_name, message, t_reached, steps)
+    is_general = set(general)
     for i, p in enumerate(params_list):
+        if i in is_general:
+            continue
         groups.setdefault(_solver_key(p), []).append(i)
     for idx in groups.values():
         s = params_list[idx[0]].solver
@@ -127,6 +157,9 @@ def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = Non
             flag_name[i] = raw["flag_name"][j]
             message[i] = failure_message(params_list[i], flag_name[i], raw["message"][j])
         if raw["traces"] is not None:
+            if general:
+                raise ValueError("trace_rate_hz: drivelines and the paper's chain give traces of "
+                                 "different columns; run them separately")
             if traces is None:
                 traces = np.full((n, *raw["traces"].shape[1:]), np.nan)
             if raw["traces"].shape[1] == traces.shape[1]:
@@ -138,3 +171,53 @@ def run_batch(params_list: Sequence[ClutchParameters], threads: int | None = Non
         metrics={name: metrics[:, k].copy() for k, name in enumerate(METRIC_NAMES)},
         ok=flag == 0, flag=flag, flag_name=flag_name, message=message,
         t_reached=t_reached, steps=steps, traces=traces)
+
+
+def _run_general(samples: list[Any], idx: list[int], solver: SolverOptions, threads: int,
+                 trace_rate_hz: float | None, metrics: np.ndarray, flag: np.ndarray,
+                 flag_name: list[str], message: list[str], t_reached: np.ndarray,
+                 steps: np.ndarray) -> np.ndarray | None:
+    """The general drivelines of a batch, on ``threads`` Python threads (the core releases the
+    GIL); fills the output arrays in place, returns the traces (or None)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .driveline_simulate import native_driveline, simulate_driveline
+    from .errors import IntegrationError
+
+    stride = max(1, int(round(solver.output_rate_hz / trace_rate_hz))) if trace_rate_hz else 0
+
+    def one(i: int) -> tuple[int, Any, int, str, str, float, int, np.ndarray | None]:
+        d = samples[i]
+        model = native_driveline(d)
+        try:
+            r = simulate_driveline(d, solver, model)
+            values = np.array([r.metrics[k] for k in METRIC_NAMES], dtype=float)
+            trace = r.data[::stride] if stride else None
+            return i, values, 0, "SUCCESS", "", float(r.t[-1]), r.stats.steps, trace
+        except IntegrationError as e:
+            res = e.partial
+            n_steps = res.stats.steps if res is not None else 0
+            return i, None, int(e.code), e.flag, str(e), float(e.t_reached), n_steps, None
+
+    traces: list[Any] = [None] * len(samples)
+    with ThreadPoolExecutor(max_workers=min(threads, len(idx))) as pool:
+        for i, values, fl, name, msg, t_end, n_steps, trace in pool.map(one, idx):
+            if values is not None:
+                metrics[i] = values
+            flag[i], flag_name[i], message[i] = fl, name, msg
+            t_reached[i], steps[i] = t_end, n_steps
+            traces[i] = trace
+    if not stride:
+        return None
+    shapes = {traces[i].shape for i in idx if traces[i] is not None}
+    if len(shapes) > 1:
+        raise ValueError("trace_rate_hz: drivelines with different columns give traces of "
+                         "different shapes; run them separately")
+    if not shapes:
+        return None
+    shape = shapes.pop()
+    out = np.full((len(samples), *shape), np.nan)
+    for i in idx:
+        if traces[i] is not None:
+            out[i] = traces[i]
+    return out

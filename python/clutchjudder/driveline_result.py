@@ -153,7 +153,8 @@ class DrivelineResult:
         """Energy stored in the compliances' springs [J] (each stage integrated exactly)."""
         out = np.zeros(len(self.t))
         for c in self.reduced.compliances:
-            out += _spring_energy(c, self.column(f"twist_{c.name}") / _twist_scale(c))
+            scale = self.reduced.member(c.element.first).factor  # true twist / reduced twist
+            out += _spring_energy(c, self.column(f"twist_{c.name}") / scale)
         return out
 
     @property
@@ -219,10 +220,6 @@ class DrivelineResult:
         return (f"<DrivelineResult {self.driveline.name!r}: {len(self.t)} samples to "
                 f"{self.t[-1]:.3g} s, lock-up {'none' if np.isnan(lock) else f'{lock:.4f} s'}, "
                 f"{self.stats.steps} steps>")
-
-
-def _twist_scale(c: Any) -> float:
-    return float(getattr(c, "scale", 1.0))
 
 
 def _spring_energy(c: Any, x: np.ndarray) -> np.ndarray:

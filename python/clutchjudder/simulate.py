@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, overload
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
@@ -91,8 +91,9 @@ def simulate(
             from .driveline_simulate import simulate_driveline
 
             s = solver if solver is not None else SolverOptions()
-            overrides = {k: v for k, v in dict(t_end=t_end, output_rate_hz=output_rate_hz,
-                                               rtol=rtol, atol=atol).items() if v is not None}
+            given: dict[str, Any] = dict(t_end=t_end, output_rate_hz=output_rate_hz, rtol=rtol,
+                                         atol=atol)
+            overrides = {k: v for k, v in given.items() if v is not None}
             if overrides:
                 s = dataclasses.replace(s, **overrides)
             return simulate_driveline(params, s)

@@ -32,6 +32,7 @@ from scipy import stats
 from ._common import INDEXED_NAME, json_ready
 from ._common import METRIC_LABELS as _METRICS
 from ._common import SUFFIX_UNITS as _SUFFIX_UNITS
+from .parameters import ClutchParameters, SolverOptions
 from .sweep import SweepResult
 
 if TYPE_CHECKING:
@@ -535,10 +536,15 @@ def write_report(result: Any, out: str | Path | None = None, *, metric: str | No
     if len(df) < spec.n_samples:
         lines += [f"**Incomplete:** {len(df)} of {spec.n_samples} samples are done "
                   "(`clutchjudder sweep ... --resume` continues it).", ""]
-    lines += [f"- design: {spec.design}, {spec.n_samples} samples, seed {spec.seed}",
-              f"- base: {b.name}; lining {b.lining.name}; stiffness reading "
-              f"{b.stiffness_reading}; 0 .. {b.solver.t_end:g} s at "
-              f"{b.solver.output_rate_hz:g} Hz, rtol {b.solver.rtol:g}", ""]
+    if isinstance(b, ClutchParameters):
+        base_line = (f"- base: {b.name}; lining {b.lining.name}; stiffness reading "
+                     f"{b.stiffness_reading}; 0 .. {b.solver.t_end:g} s at "
+                     f"{b.solver.output_rate_hz:g} Hz, rtol {b.solver.rtol:g}")
+    else:  # a driveline, on the default solver options
+        s = SolverOptions()
+        base_line = (f"- base: driveline {b.name} ({len(b.bodies)} bodies, {len(b.clutches)} "
+                     f"clutches); 0 .. {s.t_end:g} s at {s.output_rate_hz:g} Hz, rtol {s.rtol:g}")
+    lines += [f"- design: {spec.design}, {spec.n_samples} samples, seed {spec.seed}", base_line, ""]
     lines += ["## Inputs", ""]
     lines += _md_table(["parameter", "base value", "distribution"],
                        [[nm, _fmt(_base_value(b, nm)), f"`{d.describe()}`"]

@@ -301,7 +301,9 @@ class Driveline:
             "compliances": [{"name": c.name, "first": c.first, "second": c.second, "ratio": c.ratio,
                              "angles": list(c.angles), "torques": list(c.torques),
                              "stiffness": list(c.stiffness), "damping": c.damping,
-                             "hysteresis": c.hysteresis, "initial_twist": 0.0}
+                             "hysteresis": c.hysteresis, "initial_twist": 0.0,
+                             # true twist = scale x twist, true torque = torque / scale
+                             "scale": red.member(c.element.first).factor}
                             for c in red.compliances],
             "clutches": clutches,
             "sources": [{"name": s.name, "body": s.body, "factor": s.factor,

@@ -9,13 +9,22 @@ from typing import Any
 
 import numpy as np
 
+from ..driveline import Driveline
 from ..errors import ParameterError
 from ..parameters import ClutchParameters
 from ._base import _INDEXED, _MAX_NAME, SweepSpecError
 
 
 # ---- parameter names -----------------------------------------------------------------------
+def is_lining(name: str) -> bool:
+    """A lining (swept as a choice of names): the paper's ``lining`` or a driveline's
+    ``clutches.<name>.lining``."""
+    return name == "lining" or name.endswith(".lining")
+
+
 def _leaf_names(obj: Any, prefix: str = "") -> list[str]:
+    if isinstance(obj, Driveline):
+        return [str(r["name"]) for r in obj.describe()]
     out = []
     for f in dataclasses.fields(obj):
         if not f.init or f.name.startswith("_"):
@@ -31,7 +40,7 @@ def _leaf_names(obj: Any, prefix: str = "") -> list[str]:
     return out
 
 
-def _resolve(base: ClutchParameters, name: str) -> Any:
+def _resolve(base: ClutchParameters | Driveline, name: str) -> Any:
     """The base value of a swept name; a :class:`SweepSpecError` if it names nothing."""
     where = f"parameters.{name}"
     if len(name) > _MAX_NAME:
@@ -54,7 +63,7 @@ def _resolve(base: ClutchParameters, name: str) -> Any:
             raise SweepSpecError(where, name, f"index out of range: '{path}' has {len(value)} "
                                  "elements")
         return value[i]
-    if dataclasses.is_dataclass(value) and path != "lining":
+    if dataclasses.is_dataclass(value) and not is_lining(path):
         fields = [f.name for f in dataclasses.fields(value) if f.init]
         raise SweepSpecError(where, name, f"is a group, not a parameter; name one of its fields "
                              f"{fields}")
@@ -64,7 +73,7 @@ def _resolve(base: ClutchParameters, name: str) -> Any:
     return value
 
 
-def apply_values(base: ClutchParameters, values: Mapping[str, Any]) -> ClutchParameters:
+def apply_values(base: Any, values: Mapping[str, Any]) -> Any:
     """``base`` with the swept ``values`` (dotted name, or ``path[i]`` for a tuple element)
     set; raises :class:`~clutchjudder.ParameterError` for an invalid value."""
     changes: dict[str, Any] = {}

@@ -16,12 +16,13 @@ from typing import Any
 
 import numpy as np
 
+from ..driveline import Driveline
 from ..errors import ParameterError
 from ..parameters import ClutchParameters
 from ._base import _LOG, MAX_CHUNK_SIZE, MAX_THREADS, SweepError, _metric_names
 from ._names import apply_values
 from ._result import SweepResult
-from ._spec import SweepSpec
+from ._spec import SweepSpec, base_to_dict
 from ._storage import (
     _chunk_table,
     _FolderLock,
@@ -36,7 +37,7 @@ from ._storage import (
 
 # ---- simulating a chunk (runs locally or on a Dask worker) ---------------------------------
 
-def _batch(params: list[ClutchParameters], threads: int) -> dict[str, Any]:
+def _batch(params: list[Any], threads: int) -> dict[str, Any]:
     """run_batch on ``params``; if it raises, bisect so only the samples that make it raise
     are recorded as errors (a failure never loses other samples)."""
     from ..batch import run_batch
@@ -60,24 +61,29 @@ def _batch(params: list[ClutchParameters], threads: int) -> dict[str, Any]:
                 "steps": np.zeros(1, np.int64), "error": [True]}
 
 
-def simulate_chunk(base: ClutchParameters | Mapping[str, Any], values: Mapping[str, Sequence[Any]],
+def simulate_chunk(base: ClutchParameters | Driveline | Mapping[str, Any], values: Mapping[str, Sequence[Any]],
                    count: int, threads: int | None = None) -> dict[str, Any]:
     """Simulate ``count`` samples: ``base`` with ``values[name][j]`` set for sample ``j``.
 
     Returns the columns status, flag, message, steps and the metrics (NaN where the sample
     did not simulate). A sample whose values are invalid is ``"invalid"`` (with the
     ParameterError's text), an integrator failure ``"failed"`` (with its flag name and message).
-    ``base`` may be a :meth:`ClutchParameters.to_dict` dict (as sent to Dask workers).
+    ``base`` may be a parameter set, a driveline, or their dict as a spec stores it
+    (``{"parameters": ...}`` / ``{"driveline": ...}``, as sent to Dask workers; a bare
+    :meth:`ClutchParameters.to_dict` dict is read as parameters).
     """
     return _run_prepared(_prepare_chunk(base, values, count), threads)
 
 
-def _prepare_chunk(base: ClutchParameters | Mapping[str, Any],
+def _prepare_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
                    values: Mapping[str, Sequence[Any] | np.ndarray],
                    count: int) -> dict[str, Any]:
     """The parameter sets of a chunk (Python, holds the GIL); invalid ones recorded."""
-    if not isinstance(base, ClutchParameters):
-        base = ClutchParameters.from_dict(base)
+    if isinstance(base, Mapping):
+        if set(base) == {"driveline"}:
+            base = Driveline.from_dict(base["driveline"])
+        else:
+            base = ClutchParameters.from_dict(base.get("parameters", base) if set(base) == {"parameters"} else base)
     names = list(values)
     out: dict[str, Any] = {
         "status": ["invalid"] * count, "flag": ["ParameterError"] * count, "message": [""] * count,
@@ -344,7 +350,7 @@ def _run_dask(spec: SweepSpec, todo: Iterator[tuple[int, int]], finish: Callable
     futures: dict[Any, tuple[int, int, dict[str, np.ndarray]]] = {}
     try:
         assert spec.base is not None  # set by SweepSpec.__post_init__
-        base_dict = spec.base.to_dict()
+        base_dict = base_to_dict(spec.base)
         token = uuid.uuid4().hex[:12]
         n_threads = sum(client.nthreads().values()) or 1
         max_in_flight = max(2, 2 * n_threads)

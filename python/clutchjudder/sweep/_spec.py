@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ..driveline import Driveline
 from ..errors import ParameterError
 from ..parameters import ClutchParameters, paper_parameters
 from . import _designs
@@ -31,16 +32,24 @@ from ._base import (
     _metric_names,
 )
 from ._distributions import Choice, CorrelatedGroup, Distribution, _number, distribution_from_dict
-from ._names import _resolve, apply_values
+from ._names import _resolve, apply_values, is_lining
 
 
 # ---- the specification ---------------------------------------------------------------------
-def _check_fixed(base: ClutchParameters, name: str, v: Any) -> None:
+def base_to_dict(base: ClutchParameters | Driveline) -> dict[str, Any]:
+    """The base as stored in a spec's dict (and sent to Dask workers): ``{"parameters": ...}``
+    or ``{"driveline": ...}``, which ``_base_from_dict`` reads back."""
+    if isinstance(base, ClutchParameters):
+        return {"parameters": base.to_dict()}
+    return {"driveline": base.to_dict()}
+
+
+def _check_fixed(base: ClutchParameters | Driveline, name: str, v: Any) -> None:
     """A ``base.set`` value must have its parameter's type: a number for a number (not a
     string or a boolean), true/false for a switch, text for text, a list for a tuple."""
     where = f"base.set.{name}"
-    current = _resolve(base, name) if name != "lining" else base.lining
-    if name == "lining":
+    current = _resolve(base, name) if not is_lining(name) else None
+    if is_lining(name):
         if not isinstance(v, str):
             raise SweepSpecError(where, v, "must be a lining name")
         return
@@ -82,21 +91,48 @@ def _read_limited(path: Path, where: str) -> bytes:
     return data
 
 
-def _base_from_dict(d: Any, root: Path | None) -> ClutchParameters:
+def _driveline_base(value: Any, root: Path | None) -> Driveline:
+    """``base.driveline``: a preset's name, a driveline TOML file, or a driveline table."""
+    from ..driveline import PRESETS, load_driveline, preset
+
+    if isinstance(value, Mapping):
+        return Driveline.from_dict(value)
+    if not isinstance(value, str):
+        raise SweepSpecError("base.driveline", value, f"must be a preset {list(PRESETS)}, a "
+                             "driveline TOML file or a driveline table")
+    if value in PRESETS:
+        return preset(value)
+    path = Path(value)
+    if not path.is_absolute() and root is not None:
+        path = root / path
+    _read_limited(path, "base.driveline")
+    try:
+        return load_driveline(path)
+    except FileNotFoundError:
+        raise SweepSpecError("base.driveline", value, f"not a preset {list(PRESETS)} and no "
+                             f"such file: {path}") from None
+
+
+def _base_from_dict(d: Any, root: Path | None) -> ClutchParameters | Driveline:
     if d is None:
         return paper_parameters()
-    if isinstance(d, ClutchParameters):
+    if isinstance(d, ClutchParameters | Driveline):
         return d
     if not isinstance(d, Mapping):
         raise SweepSpecError("base", d, "must be a table (preset/lining/stiffness_reading, or "
-                             "file, and an optional 'set' table)")
-    allowed = {"preset", "lining", "stiffness_reading", "file", "parameters", "set"}
+                             "file, or driveline, and an optional 'set' table)")
+    allowed = {"preset", "lining", "stiffness_reading", "file", "parameters", "driveline", "set"}
     extra = sorted(set(d) - allowed)
     if extra:
         raise SweepSpecError(f"base.{extra[0]}", d[extra[0]], f"unknown key; allowed: {sorted(allowed)}")
-    sources = [k for k in ("preset", "file", "parameters") if k in d]
+    sources = [k for k in ("preset", "file", "parameters", "driveline") if k in d]
     if len(sources) > 1:
-        raise SweepSpecError("base", dict(d), f"give one of preset, file or parameters, not {sources}")
+        raise SweepSpecError("base", dict(d), f"give one of preset, file, parameters or "
+                             f"driveline, not {sources}")
+    if "driveline" in d and ("lining" in d or "stiffness_reading" in d):
+        key = "lining" if "lining" in d else "stiffness_reading"
+        raise SweepSpecError(f"base.{key}", d[key], "applies to the paper preset; set a "
+                             "driveline's clutch lining in base.set ('clutches.<name>.lining')")
     for key in ("preset", "lining", "stiffness_reading", "file"):
         if key in d and not isinstance(d[key], str):
             raise SweepSpecError(f"base.{key}", d[key], "must be a string")
@@ -106,7 +142,10 @@ def _base_from_dict(d: Any, root: Path | None) -> ClutchParameters:
             raise SweepSpecError(f"base.{key}", d[key], f"must be {what}")
     source = "base." + (sources[0] if sources else "preset")
     try:
-        if "file" in d:
+        base: ClutchParameters | Driveline
+        if "driveline" in d:
+            base = _driveline_base(d["driveline"], root)
+        elif "file" in d:
             import tomllib
 
             from ..fileio import load_parameters
@@ -181,7 +220,7 @@ class SweepSpec:
     n: int | None = None
     seed: int = 0
     design: str = "random"
-    base: ClutchParameters | None = None
+    base: ClutchParameters | Driveline | None = None
     correlated: Sequence[CorrelatedGroup] = ()
     levels: int | Mapping[str, int] = 3
     second_order: bool = True
@@ -200,8 +239,8 @@ class SweepSpec:
             raise SweepSpecError("seed", self.seed, "must be an integer >= 0 and < 2**128")
         put("seed", int(self.seed))
         put("base", paper_parameters() if self.base is None else self.base)
-        if not isinstance(self.base, ClutchParameters):
-            raise SweepSpecError("base", self.base, "must be ClutchParameters")
+        if not isinstance(self.base, ClutchParameters | Driveline):
+            raise SweepSpecError("base", self.base, "must be ClutchParameters or a Driveline")
         if not isinstance(self.parameters, Mapping) or not self.parameters:
             raise SweepSpecError("parameters", self.parameters,
                                  "must map at least one dotted parameter name to a distribution")
@@ -227,14 +266,14 @@ class SweepSpec:
         assert base is not None  # set by __post_init__
         for name, dist in self.parameters.items():
             value = _resolve(base, name)
-            if name == "lining" and (not isinstance(dist, Choice) or dist.numeric):
+            if is_lining(name) and (not isinstance(dist, Choice) or dist.numeric):
                 raise SweepSpecError(f"parameters.{name}", dist.describe(),
                                      "the lining is swept as a choice of lining names "
                                      "(sweep 'lining.coefficients[i]' for mu-v scatter)")
-            if name != "lining" and isinstance(value, bool):
+            if not is_lining(name) and isinstance(value, bool):
                 raise SweepSpecError(f"parameters.{name}", dist.describe(),
                                      "is true/false; it cannot be swept (set it in base.set)")
-            elif name != "lining" and isinstance(value, (int, float)) and not dist.numeric:
+            elif not is_lining(name) and isinstance(value, (int, float)) and not dist.numeric:
                 raise SweepSpecError(f"parameters.{name}", dist.describe(),
                                      "is a number; its choices must be numbers")
             elif isinstance(value, str) and dist.numeric:
@@ -468,7 +507,7 @@ class SweepSpec:
         if self.design == "saltelli":
             out["second_order"] = self.second_order
         assert self.base is not None  # set by __post_init__
-        out["base"] = {"parameters": self.base.to_dict()}
+        out["base"] = base_to_dict(self.base)
         out["parameters"] = {nm: d.to_dict() for nm, d in self.parameters.items()}
         if self.correlated:
             out["correlated"] = [g.to_dict() for g in self.correlated]
