@@ -496,7 +496,15 @@ dl::Mode dl_mode(const NativeDriveline& nd, const py::tuple& m) {
     mode.region[e] = static_cast<signed char>(region[e]);
     mode.capped[e] = capped[e];
   }
-  for (std::size_t j = 0; j < stage.size(); ++j) mode.stage[j] = static_cast<signed char>(stage[j]);
+  for (std::size_t j = 0; j < stage.size(); ++j) {
+    if (stage[j] < 0 || stage[j] > d.compliances[j].spring.n_breaks)
+      throw std::invalid_argument("mode: stage " + std::to_string(stage[j]) + " of compliance " +
+                                  std::to_string(j) + " is not one of its stages 0.." +
+                                  std::to_string(d.compliances[j].spring.n_breaks));
+    mode.stage[j] = static_cast<signed char>(stage[j]);
+  }
+  for (std::size_t e = 0; e < region.size(); ++e)
+    if (region[e] < -1 || region[e] > 2) throw std::invalid_argument("mode: regions are -1, 0, 1 or 2");
   return mode;
 }
 
