@@ -456,7 +456,7 @@ def plot_driveline(result: Result | DrivelineResult, fig: Figure | None = None,
 
 
 # ---- the driveline's schematic -------------------------------------------------------------
-_PITCH_X, _PITCH_Y = 2.7, 2.3  # layer and row spacing [data units]
+_PITCH_X, _PITCH_Y = 2.9, 2.3  # layer and row spacing [data units]
 _BOX_H, _BOX_W = 0.7, (0.4, 1.0)  # box height; box width range (log inertia)
 _INCH_PER_UNIT = 0.6
 _BODY_COLOUR, _EDGE_COLOUR = "#d7e3f1", "0.2"
@@ -535,10 +535,10 @@ def plot_driveline_schematic(driveline: Driveline, ax: Any = None, *,
     layout = schematic_layout(driveline)
     n_layers = 1 + max(d for d, _, _ in layout.values())
     n_rows = max(k for _, _, k in layout.values())
-    if ax is None:
-        width = max(n_layers * _PITCH_X + 0.6, 6.0) * _INCH_PER_UNIT
-        height = (n_rows * _PITCH_Y + 1.2) * _INCH_PER_UNIT
-        fig = Figure(figsize=(width, height), layout="constrained")
+    if ax is None:  # the axes' limits (below) at _INCH_PER_UNIT, and room for the title
+        width = ((n_layers - 1) * _PITCH_X + 1.8) * _INCH_PER_UNIT + 0.3
+        height = ((n_rows - 1) * _PITCH_Y + 2.25) * _INCH_PER_UNIT + 0.7
+        fig = Figure(figsize=(max(width, 4.0), height), layout="constrained")
         ax = fig.add_subplot()
     inertia = {b.name: b.inertia for b in driveline.bodies}
     lo, hi = math.log10(min(inertia.values())), math.log10(max(inertia.values()))
@@ -552,7 +552,7 @@ def plot_driveline_schematic(driveline: Driveline, ax: Any = None, *,
         ax.add_patch(Rectangle((x - w / 2, y - _BOX_H / 2), w, _BOX_H, fc=_BODY_COLOUR,
                                ec=_EDGE_COLOUR, lw=1.2, zorder=3, gid=f"body.{body.name}"))
         ax.text(x, y + _BOX_H / 2 + 0.08, f"{body.name}\n{body.inertia:.3g} kg m$^2$",
-                ha="center", va="bottom", fontsize=7.5, zorder=5, gid=f"label.body.{body.name}",
+                ha="center", va="bottom", fontsize=7, zorder=5, gid=f"label.body.{body.name}",
                 bbox=_LABEL_BOX)
 
     # ---- elements: route, then the symbol on one straight piece ---------------------------
@@ -654,11 +654,14 @@ def plot_driveline_schematic(driveline: Driveline, ax: Any = None, *,
                                    gid=f"gear.{e.name}"))
             extent = max(r1, r2)
             spec = f"i = {e.ratio:g}"
-        # the outer side of a rung, else below (right of a vertical connection)
-        side = n if off > 0 or (same_layer and not off) else -n
+        # the outer side of a rung, of a branch (away from where the branches meet), else
+        # below (right of a vertical connection)
+        outer = not same_layer and not off and abs(ya - yb) > 1e-9 and \
+            mid[1] > (ya if abs(mid[1] - yb) < 1e-9 else yb)
+        side = n if off > 0 or (same_layer and not off) or outer else -n
         label_at = mid + side * (extent + 0.08)
         ha, va = _align(side)
-        ax.text(label_at[0], label_at[1], f"{e.name}\n{spec}", ha=ha, va=va, fontsize=6.8,
+        ax.text(label_at[0], label_at[1], f"{e.name}\n{spec}", ha=ha, va=va, fontsize=6.5,
                 color=colour, zorder=2.5, gid=f"label.{kind}.{e.name}", bbox=_LABEL_BOX)
 
     # ---- torque sources: an arrow up into the body --------------------------------------
@@ -674,7 +677,7 @@ def plot_driveline_schematic(driveline: Driveline, ax: Any = None, *,
                                      gid=f"source.{src.name}"))
         kind_text = "engine map" if hasattr(src.torque, "throttle_signal") else "torque"
         ax.text(xs, tail[1] - 0.05, f"{src.name}\n({kind_text})", ha="center", va="top",
-                fontsize=6.8, color=_KIND_COLOURS["source"], zorder=5,
+                fontsize=6.5, color=_KIND_COLOURS["source"], zorder=5,
                 gid=f"label.source.{src.name}")
 
     xs_all = [x for x, _, _ in box.values()]
