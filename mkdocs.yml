@@ -19,6 +19,7 @@ hooks:
 nav:
   - Home: index.md
   - The model: model.md
+  - Your own driveline: drivelines.md
   - Metrics: metrics.md
   - Solver methods: solver.md
   - Sweeps: sweeps.md

@@ -9,7 +9,10 @@ A page asks for one with a marker on a line of its own:
 - ``<!-- metrics -->``: every metric in ``clutchjudder.metrics.METRIC_NAMES`` with its unit and
   its definition, taken from the ``clutchjudder.metrics`` documentation;
 - ``<!-- cli -->``: every subcommand of ``clutchjudder.cli.build_parser()`` with its options;
-- ``<!-- benchmarks -->``: the JSON files in ``benchmarks/results/`` when they exist.
+- ``<!-- benchmarks -->``: the JSON files in ``benchmarks/results/`` when they exist;
+- ``<!-- drivelines -->``: every driveline preset (``clutchjudder.driveline.PRESETS``): its
+  bodies, elements, degrees of freedom and natural frequencies, and every parameter with its
+  value, unit and source (``Driveline.describe()``).
 
 An unknown marker, or a metric without a definition, fails the build.
 """
@@ -59,6 +62,40 @@ def parameters_table() -> str:
     rows = [[f"`{r['name']}`", _value(r["value"]), r["unit"], r["source"], r["doc"]]
             for r in cj.paper_parameters().describe()]
     return _table(["parameter", "value (SI)", "unit", "source", "meaning"], rows)
+
+
+def drivelines_section() -> str:
+    import numpy as np
+
+    from clutchjudder.driveline import PRESETS, preset
+
+    out = []
+    for name in PRESETS:
+        d = preset(name)
+        red = d.reduce()
+        freqs = []
+        for state in ("locked", "free"):
+            try:
+                f = d.natural_frequencies(state)
+                freqs.append(", ".join(f"{x:.3g}" for x in np.asarray(f) if x > 0))
+            except Exception as e:  # noqa: BLE001 - e.g. a tie-up of two locked clutches
+                freqs.append(f"({type(e).__name__}: {e})")
+        out += [f"### `{name}`", "", _cell(d.description), "",
+                f"- bodies: {', '.join(b.name for b in d.bodies)} ({len(red.bodies)} after the "
+                f"gear reduction; {red.n_states} states)",
+                f"- compliances: {', '.join(c.name for c in d.compliances) or 'none'}",
+                f"- clutches: {', '.join(c.name for c in d.clutches) or 'none'}; gears: "
+                f"{', '.join(g.name for g in d.gears) or 'none'}; sources: "
+                f"{', '.join(s.name for s in d.sources) or 'none'}",
+                f"- natural frequencies [Hz], clutches locked: {freqs[0]}",
+                f"- natural frequencies [Hz], clutches free: {freqs[1]}", "",
+                f"File: `examples/drivelines/{name}.toml`.", "",
+                "<details><summary>Every parameter, with its source</summary>", "",
+                _table(["parameter", "value (SI)", "unit", "source"],
+                       [[f"`{r['name']}`", _value(r["value"]), r.get("unit", ""), r.get("source", "")]
+                        for r in d.describe()]),
+                "", "</details>", ""]
+    return "\n".join(out)
 
 
 def as_printed_table() -> str:
@@ -248,6 +285,7 @@ GENERATORS = {
     "metrics": metrics_table,
     "cli": cli_reference,
     "benchmarks": benchmark_results,
+    "drivelines": drivelines_section,
 }
 
 
