@@ -2,14 +2,18 @@
 
 The 7-DOF torsional driveline model of the paper, integrated by a C++ core (an exponential
 integrator with the linear part exact and the friction torque collocated; fixed-size
-Runge-Kutta with ARKODE's tables, or SUNDIALS CVODES BDF, on request). Start with
-``simulate(paper_parameters("B"))``.
+Runge-Kutta with ARKODE's tables, or SUNDIALS CVODES BDF, on request), and any other
+driveline as data (:mod:`clutchjudder.driveline`: dual-mass flywheels, front-wheel drive,
+dual-clutch launches, several clutches). Start with ``simulate(paper_parameters("B"))`` or
+``simulate(clutchjudder.driveline.preset("dual-mass-flywheel"))``.
 """
 
 from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .driveline import Driveline, DrivelineBuilder, load_driveline
+from .driveline_result import DrivelineResult
 from .errors import IntegrationError, ParameterError
 from .fileio import load_parameters, save_parameters
 from .friction import PAPER_LININGS, FrictionMaterial
@@ -57,4 +61,5 @@ __all__ = [
     "ModalResult", "load_parameters", "modes", "paper_parameters", "save_parameters", "simulate",
     "Choice", "CorrelatedGroup", "LogNormal", "Normal", "SweepError", "SweepResult", "SweepSpec",
     "SweepSpecError", "TruncNormal", "Uniform", "load_sweep_spec", "sweep",
+    "Driveline", "DrivelineBuilder", "DrivelineResult", "load_driveline",
 ]
