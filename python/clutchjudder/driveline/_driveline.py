@@ -115,6 +115,10 @@ class Driveline:
     sources: tuple[TorqueSource, ...] = ()
     outputs: Outputs
     _reduced: ReducedDriveline | None = field(default=None, init=False, repr=False, compare=False)
+    # to_parameters(), computed once (a frozen driveline's form does not change): simulate()
+    # asks it on every call, and it costs about 0.3 ms against a 2 ms engagement.
+    _paper: list[ClutchParameters | None] = field(default_factory=list, init=False, repr=False,
+                                                  compare=False)
 
     _GROUP_NAMES: ClassVar[tuple[str, ...]] = tuple(GROUPS)
 
@@ -444,7 +448,9 @@ class Driveline:
         """The ClutchParameters of a driveline in exactly the paper's form, else None."""
         from ._paper import parameters_from_driveline
 
-        return parameters_from_driveline(self)
+        if not self._paper:
+            self._paper.append(parameters_from_driveline(self))
+        return self._paper[0]
 
 
 def _element_from_dict(cls: type[Element], key: str, i: int, d: Any) -> Element:
