@@ -510,11 +510,27 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
   User& U = I.user;
   U.mode = mode_at(d, t, y.data(), U.cons);
 
+  // A steady phase: linear with constant coefficients and every speed and twist at rest
+  // relative to its law (dw/dt = 0, dtwist/dt = 0), as before cushion contact with the driven
+  // side at rest. It stays so until the next stop, no switch can occur (the slips, twists and
+  // loads are constant), and the solution is exact: the anchor angles and the energies move
+  // linearly. Rows are written from it without steps (the paper's core does this before
+  // contact too).
+  bool steady = false;
+  std::array<double, kMaxStates> rate{};
+  double power[kEnergies] = {0.0, 0.0, 0.0};
   auto restart = [&]() {
     if (active) active->collect(st.stats);
     active = I.stepper_for(d, t, opt.method);
     active->configure(opt);
     root_shifts(d, U.mode, y.data(), U.shift.data());
+    int forced = -1;
+    steady = false;
+    if (phase_kind(d, U.mode, t, &forced) == 0) {
+      rhs(d, U.mode, U.cons, t, y.data(), rate.data(), power);
+      steady = true;
+      for (int i = 0; i < d.n_bodies + d.n_compliances; ++i) steady = steady && rate[i] == 0.0;
+    }
     return active->restart(t, y.data(), q);
   };
   int flag = restart();
@@ -544,14 +560,39 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
 
     const double t_stop = next_stop < d.stops.size() ? std::min(d.stops[next_stop], t_final) : t_final;
     double t_ret = t;
-    flag = active->advance(t_out[row], t_stop, opt.max_steps - st.stats.steps, t_ret);
-    if (flag < 0) {
+    bool jumped = false;  // the steady phase's solution, written without the stepper
+    if (steady) {
+      const double t0 = t;
+      std::array<double, kMaxStates> y0s = y;
+      const double q0[kEnergies] = {q[0], q[1], q[2]};
+      auto drift = [&](double tt) {
+        for (int i = d.n_bodies + d.n_compliances; i < d.n_states; ++i) y[i] = y0s[i] + rate[i] * (tt - t0);
+        for (int k = 0; k < kEnergies; ++k) q[k] = q0[k] + power[k] * (tt - t0);
+      };
+      while (row < n_out && t_out[row] < t_stop) {
+        drift(t_out[row]);
+        observe(d, U.mode, U.cons, t_out[row], y.data(), q, out + static_cast<long>(row) * n_cols);
+        ++row;
+      }
+      drift(t_stop);
+      t = t_stop;
+      steady = false;
+      if (t >= t_final) continue;  // the rows at t_final are written at the loop's top
+      flag = CV_TSTOP_RETURN;
+      t_ret = t;
+      jumped = true;
+    } else {
+      flag = active->advance(t_out[row], t_stop, opt.max_steps - st.stats.steps, t_ret);
+    }
+    if (!jumped && flag < 0) {
       active->collect(st.stats);
       active->read(y.data(), q);
       return fail(flag, t_ret);
     }
-    t = t_ret;
-    active->read(y.data(), q);
+    if (!jumped) {
+      t = t_ret;
+      active->read(y.data(), q);
+    }
     if (flag == CV_SUCCESS) continue;
     const Mode before = U.mode;
     if (flag == CV_TSTOP_RETURN) {
