@@ -272,3 +272,22 @@ def test_option_conflicts_and_bad_values(capsys):
                    "--method")
     one_error_line(capsys, ["driveline"], "--list-presets")
     one_error_line(capsys, ["driveline", "paper", "--plot", "x.unknown_format"], "cannot write")
+
+
+def test_driveline_modes_prints_the_modal_analysis_of_the_named_clutch_states(capsys):
+    from clutchjudder.driveline_modes import driveline_modes
+
+    assert main(["driveline", "dual-mass-flywheel", "--modes", "clutch=slipping"]) == 0
+    out = capsys.readouterr().out
+    expected = driveline_modes(preset("dual-mass-flywheel"), {"clutch": "slipping"})
+    for f in expected.flexible_frequencies_hz:
+        assert f"{f:.6g}" in out
+    assert "clutch slipping" in out
+
+
+def test_driveline_modes_names_a_bad_clutch_state_in_one_line(capsys):
+    assert main(["driveline", "paper", "--modes", "clutch=sliding"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sliding" in err[0]
+    assert main(["driveline", "paper", "--modes", "clutch"]) == 2
+    assert "CLUTCH=STATE" in capsys.readouterr().err

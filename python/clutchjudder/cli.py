@@ -135,6 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="resolution of --plot, 10 to 1000 (default 150)")
     dl.add_argument("--save", metavar="FILE.toml",
                     help="also write the driveline as TOML (a preset to edit)")
+    dl.add_argument("--modes", nargs="*", metavar="CLUTCH=STATE",
+                    help="also print the modal analysis (frequencies, mode shapes, damping "
+                         "ratios) with each named clutch 'slipping' or 'locked' (the others "
+                         "locked), e.g. --modes clutch=slipping")
 
     par = sub.add_parser("params", help="print the parameters with units and sources",
                          description="Print the provenance table of a parameter set, or save "
@@ -396,6 +400,17 @@ def _cmd_driveline(args: argparse.Namespace) -> int:
         raise _CliError("driveline: give a driveline file or preset name, or --list-presets")
     d = _driveline(args.driveline)
     print(d.summary())
+    if args.modes is not None:
+        from .driveline_modes import describe_driveline_modes
+
+        states: dict[str, str] = {}
+        for item in args.modes:
+            name, sep, state = item.partition("=")
+            if not sep:
+                raise _CliError(f"--modes: {item!r} is not CLUTCH=STATE (STATE: slipping or locked)")
+            states[name] = state
+        print()
+        print(describe_driveline_modes(d, states or None))
     if args.save:
         from .driveline import save_driveline
 
