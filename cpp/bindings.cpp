@@ -116,30 +116,9 @@ RunOptions run_options(double rtol, double atol, long max_steps, long max_events
   return opt;
 }
 
-py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_out, double rtol,
-             double atol, long max_steps, long max_events, double max_step, int max_order,
-             bool stability_limit_detection, int method) {
-  if (y0_absolute.size() != 2 * kBodies)
-    throw std::invalid_argument("initial state: expected 7 speeds then 7 angles");
-  const State y0 = state_from_absolute(y0_absolute.data(), y0_absolute.data() + kBodies);
-  const int n = static_cast<int>(t_out.size());
-  py::array_t<double> out({std::max(n, 0), static_cast<int>(kColumns)});
-  const RunOptions opt = run_options(rtol, atol, max_steps, max_events, max_step, max_order,
-                                     stability_limit_detection, method);
-  RunStatus st;
-  {
-    const double* t = t_out.data();
-    double* o = out.mutable_data();
-    py::gil_scoped_release nogil;
-    st = thread_engagement().run(model, y0, opt, t, n, o);
-  }
-  py::array_t<double> events({static_cast<int>(st.events.size()), 3});
-  auto ev = events.mutable_unchecked<2>();
-  for (std::size_t i = 0; i < st.events.size(); ++i) {
-    ev(i, 0) = st.events[i].t;
-    ev(i, 1) = st.events[i].kind;
-    ev(i, 2) = st.events[i].value;
-  }
+// What one run returns to Python: flag, message, rows, events and the solver's counters.
+template <class Status>
+py::dict run_dict(const Status& st, const py::array_t<double>& out, const py::array_t<double>& events) {
   const SolverStats& s = st.stats;
   py::dict stats;
   stats["steps"] = s.steps;
@@ -165,6 +144,33 @@ py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_ou
   r["events"] = events;
   r["stats"] = stats;
   return r;
+}
+
+py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_out, double rtol,
+             double atol, long max_steps, long max_events, double max_step, int max_order,
+             bool stability_limit_detection, int method) {
+  if (y0_absolute.size() != 2 * kBodies)
+    throw std::invalid_argument("initial state: expected 7 speeds then 7 angles");
+  const State y0 = state_from_absolute(y0_absolute.data(), y0_absolute.data() + kBodies);
+  const int n = static_cast<int>(t_out.size());
+  py::array_t<double> out({std::max(n, 0), static_cast<int>(kColumns)});
+  const RunOptions opt = run_options(rtol, atol, max_steps, max_events, max_step, max_order,
+                                     stability_limit_detection, method);
+  RunStatus st;
+  {
+    const double* t = t_out.data();
+    double* o = out.mutable_data();
+    py::gil_scoped_release nogil;
+    st = thread_engagement().run(model, y0, opt, t, n, o);
+  }
+  py::array_t<double> events({static_cast<int>(st.events.size()), 3});
+  auto ev = events.mutable_unchecked<2>();
+  for (std::size_t i = 0; i < st.events.size(); ++i) {
+    ev(i, 0) = st.events[i].t;
+    ev(i, 1) = st.events[i].kind;
+    ev(i, 2) = st.events[i].value;
+  }
+  return run_dict(st, out, events);
 }
 
 py::dict batch(const py::list& models, const Array& y0_absolute, const Array& t_out,
@@ -455,31 +461,7 @@ py::dict run_driveline(const NativeDriveline& nd, const Array& y0, const Array& 
     ev(i, 2) = st.events[i].element;
     ev(i, 3) = st.events[i].value;
   }
-  const SolverStats& s = st.stats;
-  py::dict stats;
-  stats["steps"] = s.steps;
-  stats["rhs_evals"] = s.rhs_evals;
-  stats["jacobian_evals"] = s.jac_evals;
-  stats["linear_setups"] = s.lin_setups;
-  stats["error_test_failures"] = s.err_test_fails;
-  stats["nonlinear_iterations"] = s.nonlin_iters;
-  stats["nonlinear_convergence_failures"] = s.nonlin_conv_fails;
-  stats["root_function_evals"] = s.root_evals;
-  stats["restarts"] = s.restarts;
-  stats["explicit_steps"] = s.explicit_steps;
-  stats["exponential_steps"] = s.exponential_steps;
-  stats["exponentials"] = s.exponentials;
-  stats["last_step"] = s.last_step;
-  py::dict r;
-  r["flag"] = st.flag;
-  r["flag_name"] = st.flag_name;
-  r["message"] = st.message;
-  r["t_reached"] = st.t_reached;
-  r["rows"] = st.rows_filled;
-  r["output"] = out;
-  r["events"] = events;
-  r["stats"] = stats;
-  return r;
+  return run_dict(st, out, events);
 }
 
 dl::Mode dl_mode(const NativeDriveline& nd, const py::tuple& m) {

@@ -2,6 +2,7 @@
 
 #include "exponential_phase.hpp"
 #include "runge_kutta.hpp"
+#include "cvodes_bdf.hpp"
 #include "sundials_raii.hpp"
 
 #include <arkode/arkode.h>
@@ -276,92 +277,27 @@ int roots_cb(sunrealtype t, N_Vector y, sunrealtype* g, void* data) {
   return 0;
 }
 
-// CVODES BDF with the analytic Jacobian, sized for the driveline (built when the size changes).
+// CVODES BDF (cvodes_bdf.hpp), sized for the driveline (built when the size changes).
 class BdfStepper final : public Stepper {
  public:
-  BdfStepper(SUNContext c, User* u, int n) : u_(u), n_(n) {
-    y_.reset(N_VNew_Serial(n, c));
-    q_.reset(N_VNew_Serial(kEnergies, c));
-    A_.reset(SUNDenseMatrix(n, n, c));
-    LS_.reset(SUNLinSol_Dense(y_.get(), A_.get(), c));
-    mem_.reset(CVodeCreate(CV_BDF, c));
-    if (!y_ || !q_ || !A_ || !LS_ || !mem_) throw std::runtime_error("SUNDIALS allocation failed");
-    N_VConst(0.0, y_.get());
-    N_VConst(0.0, q_.get());
-    void* m = mem_.get();
-    int flag = CVodeInit(m, rhs_cb, 0.0, y_.get());
-    if (flag == 0) flag = CVodeQuadInit(m, quad_cb, q_.get());
-    if (flag == 0) flag = CVodeSetLinearSolver(m, LS_.get(), A_.get());
-    if (flag == 0) flag = CVodeSetJacFn(m, jac_cb);
-    if (flag == 0) flag = CVodeSetUserData(m, u);
-    if (flag == 0) flag = CVodeSetNoInactiveRootWarn(m);
-    if (flag != 0) throw std::runtime_error("CVODE set-up failed");
-  }
-  int size() const { return n_; }
-  void configure(const RunOptions& opt) override {
-    void* m = mem_.get();
-    CVodeReInit(m, 0.0, y_.get());
-    if (u_->d->n_roots != n_roots_) {
-      CVodeRootInit(m, u_->d->n_roots, roots_cb);
-      n_roots_ = u_->d->n_roots;
-    }
-    CVodeSStolerances(m, opt.rtol, opt.atol);
-    CVodeQuadSStolerances(m, opt.rtol, opt.atol);
-    CVodeSetQuadErrCon(m, SUNFALSE);
-    CVodeSetMaxStep(m, opt.max_step > 0 ? opt.max_step : 0.0);
-    CVodeSetMaxOrd(m, opt.max_order);
-    CVodeSetStabLimDet(m, opt.stability_limit_detection ? SUNTRUE : SUNFALSE);
-  }
-  int restart(double t, const double* y, const double* q) override {
-    std::copy(y, y + n_, N_VGetArrayPointer(y_.get()));
-    std::copy(q, q + kEnergies, N_VGetArrayPointer(q_.get()));
-    int flag = CVodeReInit(mem_.get(), t, y_.get());
-    if (flag == 0) flag = CVodeQuadReInit(mem_.get(), q_.get());
-    return flag;
-  }
+  BdfStepper(SUNContext c, User* u, int n) : u_(u), cv_(c, n, kEnergies, rhs_cb, jac_cb, quad_cb, roots_cb, u) {}
+  int size() const { return cv_.size(); }
+  void configure(const RunOptions& opt) override { cv_.configure(opt, u_->d->n_roots); }
+  int restart(double t, const double* y, const double* q) override { return cv_.restart(t, y, q); }
   int advance(double tout, double tstop, long budget, double& t_ret) override {
-    CVodeSetStopTime(mem_.get(), tstop);
-    CVodeSetMaxNumSteps(mem_.get(), std::max(1L, budget));
-    const int flag = CVode(mem_.get(), tout, y_.get(), &t_ret, CV_NORMAL);
-    if (flag >= 0) {
-      double tq = t_ret;
-      CVodeGetQuad(mem_.get(), &tq, q_.get());
-    }
-    return flag;
+    return cv_.advance(tout, tstop, budget, t_ret);
   }
-  void read(double* y, double* q) override {
-    std::copy(N_VGetArrayPointer(y_.get()), N_VGetArrayPointer(y_.get()) + n_, y);
-    std::copy(N_VGetArrayPointer(q_.get()), N_VGetArrayPointer(q_.get()) + kEnergies, q);
-  }
+  void read(double* y, double* q) override { cv_.read(y, q); }
   const int* root_info() override {
-    CVodeGetRootInfo(mem_.get(), info_.data());
+    cv_.root_info(info_.data());
     return info_.data();
   }
-  void collect(SolverStats& s) override {
-    void* m = mem_.get();
-    long v = 0;
-    CVodeGetNumSteps(m, &v); s.steps += v;
-    CVodeGetNumRhsEvals(m, &v); s.rhs_evals += v;
-    CVodeGetNumJacEvals(m, &v); s.jac_evals += v;
-    CVodeGetNumLinSolvSetups(m, &v); s.lin_setups += v;
-    CVodeGetNumErrTestFails(m, &v); s.err_test_fails += v;
-    CVodeGetNumNonlinSolvIters(m, &v); s.nonlin_iters += v;
-    CVodeGetNumNonlinSolvConvFails(m, &v); s.nonlin_conv_fails += v;
-    CVodeGetNumGEvals(m, &v); s.root_evals += v;
-    double h = 0.0;
-    CVodeGetLastStep(m, &h);
-    if (h > 0) s.last_step = h;
-  }
-  std::string flag_name(int flag) const override { return take_name(CVodeGetReturnFlagName(flag)); }
+  void collect(SolverStats& s) override { cv_.collect(s); }
+  std::string flag_name(int flag) const override { return CvodesBdf::flag_name(flag); }
 
  private:
   User* u_;
-  int n_;
-  VectorPtr y_, q_;
-  MatrixPtr A_;
-  SolverPtr LS_;
-  CvodePtr mem_;
-  int n_roots_ = -1;
+  CvodesBdf cv_;
   std::array<int, kMaxRoots> info_{};
 };
 

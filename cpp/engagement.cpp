@@ -2,6 +2,7 @@
 
 #include "exponential_phase.hpp"
 #include "runge_kutta.hpp"
+#include "cvodes_bdf.hpp"
 #include "sundials_raii.hpp"
 
 #include <arkode/arkode.h>
@@ -211,84 +212,19 @@ class Stepper {
 // CVODES BDF with the analytic Jacobian (solver.method = "bdf").
 class BdfStepper final : public Stepper {
  public:
-  BdfStepper(SUNContext c, UserData* ud) {
-    y_.reset(N_VNew_Serial(kStates, c));
-    q_.reset(N_VNew_Serial(2, c));
-    A_.reset(SUNDenseMatrix(kStates, kStates, c));
-    LS_.reset(SUNLinSol_Dense(y_.get(), A_.get(), c));
-    mem_.reset(CVodeCreate(CV_BDF, c));
-    if (!y_ || !q_ || !A_ || !LS_ || !mem_) throw std::runtime_error("SUNDIALS allocation failed");
-    N_VConst(0.0, y_.get());
-    N_VConst(0.0, q_.get());
-    void* m = mem_.get();
-    int flag = CVodeInit(m, rhs_cb, 0.0, y_.get());
-    if (flag == 0) flag = CVodeQuadInit(m, quad_cb, q_.get());
-    if (flag == 0) flag = CVodeSetLinearSolver(m, LS_.get(), A_.get());
-    if (flag == 0) flag = CVodeSetJacFn(m, jac_cb);
-    if (flag == 0) flag = CVodeSetUserData(m, ud);
-    if (flag == 0) flag = CVodeSetNoInactiveRootWarn(m);
-    if (flag != 0) throw std::runtime_error("CVODE set-up failed: " + flag_name(flag));
-  }
-  int configure(const RunOptions& opt, int n_roots) override {
-    void* m = mem_.get();
-    int flag = CVodeReInit(m, 0.0, y_.get());  // CVodeRootInit and the options need a live problem
-    if (flag == 0 && n_roots != n_roots_) {
-      flag = CVodeRootInit(m, n_roots, roots_cb);
-      n_roots_ = n_roots;
-    }
-    if (flag == 0) flag = CVodeSStolerances(m, opt.rtol, opt.atol);
-    if (flag == 0) flag = CVodeQuadSStolerances(m, opt.rtol, opt.atol);
-    if (flag == 0) flag = CVodeSetQuadErrCon(m, SUNFALSE);
-    if (flag == 0) flag = CVodeSetMaxStep(m, opt.max_step > 0 ? opt.max_step : 0.0);
-    if (flag == 0) flag = CVodeSetMaxOrd(m, opt.max_order);
-    if (flag == 0) flag = CVodeSetStabLimDet(m, opt.stability_limit_detection ? SUNTRUE : SUNFALSE);
-    return flag;
-  }
-  int restart(double t, const double* y, const double* q) override {
-    std::copy(y, y + kStates, N_VGetArrayPointer(y_.get()));
-    std::copy(q, q + 2, N_VGetArrayPointer(q_.get()));
-    int flag = CVodeReInit(mem_.get(), t, y_.get());
-    if (flag == 0) flag = CVodeQuadReInit(mem_.get(), q_.get());
-    return flag;
-  }
+  BdfStepper(SUNContext c, UserData* ud) : cv_(c, kStates, 2, rhs_cb, jac_cb, quad_cb, roots_cb, ud) {}
+  int configure(const RunOptions& opt, int n_roots) override { return cv_.configure(opt, n_roots); }
+  int restart(double t, const double* y, const double* q) override { return cv_.restart(t, y, q); }
   int advance(double tout, double tstop, long budget, double& t_ret) override {
-    CVodeSetStopTime(mem_.get(), tstop);
-    CVodeSetMaxNumSteps(mem_.get(), std::max(1L, budget));
-    const int flag = CVode(mem_.get(), tout, y_.get(), &t_ret, CV_NORMAL);
-    if (flag >= 0) {
-      double tq = t_ret;
-      CVodeGetQuad(mem_.get(), &tq, q_.get());
-    }
-    return flag;
+    return cv_.advance(tout, tstop, budget, t_ret);
   }
-  void read(double* y, double* q) override {
-    std::copy(N_VGetArrayPointer(y_.get()), N_VGetArrayPointer(y_.get()) + kStates, y);
-    std::copy(N_VGetArrayPointer(q_.get()), N_VGetArrayPointer(q_.get()) + 2, q);
-  }
-  void root_info(int* info) override { CVodeGetRootInfo(mem_.get(), info); }
-  void collect(SolverStats& s) override {
-    void* m = mem_.get();
-    long v = 0;
-    CVodeGetNumSteps(m, &v); s.steps += v;
-    CVodeGetNumRhsEvals(m, &v); s.rhs_evals += v;
-    CVodeGetNumJacEvals(m, &v); s.jac_evals += v;
-    CVodeGetNumLinSolvSetups(m, &v); s.lin_setups += v;
-    CVodeGetNumErrTestFails(m, &v); s.err_test_fails += v;
-    CVodeGetNumNonlinSolvIters(m, &v); s.nonlin_iters += v;
-    CVodeGetNumNonlinSolvConvFails(m, &v); s.nonlin_conv_fails += v;
-    CVodeGetNumGEvals(m, &v); s.root_evals += v;
-    double h = 0.0;
-    CVodeGetLastStep(m, &h);
-    if (h > 0) s.last_step = h;
-  }
-  std::string flag_name(int flag) const override { return take_name(CVodeGetReturnFlagName(flag)); }
+  void read(double* y, double* q) override { cv_.read(y, q); }
+  void root_info(int* info) override { cv_.root_info(info); }
+  void collect(SolverStats& s) override { cv_.collect(s); }
+  std::string flag_name(int flag) const override { return CvodesBdf::flag_name(flag); }
 
  private:
-  std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter> y_, q_;
-  std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter> A_;
-  std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, SolverDeleter> LS_;
-  std::unique_ptr<void, CvodeDeleter> mem_;
-  int n_roots_ = -1;
+  CvodesBdf cv_;
 };
 
 // The model as the explicit integrator sees it: the 14 states and the two dissipated
