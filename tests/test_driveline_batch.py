@@ -148,3 +148,22 @@ def test_a_long_chain_keeps_its_energy(n):
 def test_the_limits_of_the_core_are_parameter_errors():
     with pytest.raises(ParameterError):
         chain(33)
+
+
+@pytest.mark.parametrize("reading", ["paper-7hz", "as-printed"])
+def test_the_paper_preset_gives_every_paper_case_bit_for_bit(reading):
+    """Issue 12: every metric of every paper case identical through the driveline (the
+    reproduction report does not move): the paper's form runs on its own core."""
+    from clutchjudder.driveline import paper_driveline
+
+    for lining in ("A", "A-const", "B", "C", "D"):
+        for model in ("karnopp", "stick-slip"):
+            p = paper_parameters(lining, reading).replace(**{"clutch.friction_model": model})
+            d = paper_driveline(lining, reading, model)
+            back = d.to_parameters()
+            assert back is not None and back.replace(name=p.name) == p  # the names may differ
+            a, b = cj.simulate(p), cj.simulate(d)
+            assert type(b) is type(a)
+            for k, v in a.metrics.items():
+                assert _same(float(v), float(b.metrics[k])), (lining, model, k)
+            np.testing.assert_array_equal(a.data, b.data)
