@@ -32,7 +32,7 @@ nav:
       - A tolerance sweep with sensitivities: tutorials/03-tolerance-sweep.ipynb
       - Stability maps: tutorials/04-stability-maps.ipynb
       - A sweep on a Dask cluster: tutorials/05-dask-sweep.ipynb
-      - Your own driveline: tutorials/06-your-own-driveline.ipynb
+      - A dual-mass flywheel, a rig of your own, its modes and a sweep: tutorials/06-your-own-driveline.ipynb
   - API reference: api.md
   - Changelog: changelog.md
 
