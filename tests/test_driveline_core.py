@@ -34,9 +34,9 @@ from _stick_slip_reference import StickSlipReference
 
 import clutchjudder as cj
 from clutchjudder import _core
+from clutchjudder._driveline_reference import DrivelineReference
 from clutchjudder.driveline import Driveline, preset
 from clutchjudder.driveline_result import DrivelineResult
-from clutchjudder._driveline_reference import DrivelineReference, DrivelineLaws
 
 KINDS = {v: k for k, v in _core.DRIVELINE_EVENT_KINDS.items()}
 METHODS = {"bdf": 0, "verner": 1, "auto": 2}
@@ -487,3 +487,188 @@ def test_normal_force_step_breaks_a_locked_group():
     hold0 = (T - (T - M1_low) * J0 / (J0 + J1))
     assert np.allclose(core.col("friction_torque_c0")[after], hold0, rtol=1e-9)
     assert holding_torques_agree(core, ref, rtol=1e-6) > 250
+
+
+# ---- 4. balances of the core's own output -------------------------------------------------
+def source_work(spec: dict[str, Any], t: np.ndarray, angle, speed) -> np.ndarray:
+    """Work of the spec's torque sources from the rows [J]: sum over sources of the integral
+    of factor T dtheta (trapezoid in the body's angle; T from the reference's laws, an engine
+    map at the body's own speed)."""
+    from clutchjudder._driveline_reference import TorqueSource
+
+    W = np.zeros(t.size)
+    for s in spec["sources"]:
+        src = TorqueSource(s)
+        name = spec["bodies"][src.body]["name"]
+        th, w = angle(name), speed(name)
+        T = np.array([src.factor * src.torque(float(x), src.factor * float(v))
+                      for x, v in zip(t, w, strict=True)])
+        W += np.concatenate([[0.0], np.cumsum(0.5 * (T[1:] + T[:-1]) * np.diff(th))])
+    return W
+
+
+def energy_residual(res: DrivelineResult) -> float:
+    """max |E_kin + E_spring + losses - E(0) - W_sources| / (E(0) + max |W_sources|)."""
+    spec = res.driveline.native_spec()
+    W = source_work(spec, res.t, lambda b: res.column("angle_" + b),
+                    lambda b: res.column("speed_" + b))
+    total = res.kinetic_energy + res.spring_energy + res.energy_losses - W
+    scale = total[0] + np.abs(W).max()
+    return float(np.abs(total - total[0]).max() / scale)
+
+
+@pytest.mark.parametrize("name", ["paper", "dual-mass-flywheel", "front-wheel-drive",
+                                  "dual-clutch-launch"])
+def test_preset_energy_and_momentum_balances(name):
+    dl = preset(name)
+    res = cj.simulate(dl, core="general", solver=cj.SolverOptions(rtol=1e-8, atol=1e-8,
+                                                                  output_rate_hz=10000.0))
+    assert isinstance(res, DrivelineResult)
+    e = energy_residual(res)
+    assert e < 1e-7, (name, e)  # measured 1.1e-11, 3.7e-11, 2.9e-9 (FWD: map), 6.1e-11
+    spec = dl.native_spec()
+    if not spec["sources"] and all(b["ground_damping"] == 0 for b in spec["bodies"]) and all(
+            el["ratio"] == 1.0 for el in spec["compliances"] + spec["clutches"]):
+        P = res.angular_momentum  # the paper and the DMF: measured 1.9e-13, 4.0e-13
+        assert np.abs(P - P[0]).max() < 1e-9 * abs(P[0])
+
+
+@pytest.mark.parametrize("model,ratios", [("karnopp", (0.3, 4.0)), ("stick-slip", (1.0, 1.0)),
+                                          ("mixed", (0.3, 4.0))])
+def test_random_energy_and_momentum_balances(model, ratios):
+    """Core output alone: energy on random drivelines (sources and washers included); with
+    every ratio 1 and no source or ground damping, sum J w constant too."""
+    from clutchjudder._driveline_reference import SpringCurve
+
+    unit = ratios == (1.0, 1.0)
+    specs = random_specs(6, 21, **{**SS_KW, "n_bodies": (3, 12), "model": model,
+                                   "hysteresis": 0.0 if model == "karnopp" else 0.4,
+                                   "ratio_range": ratios, "sources": 0.0 if unit else 0.6})
+    t = np.linspace(0.0, T_RANDOM, 3001)
+    worst_e = worst_p = 0.0
+    if model == "mixed":
+        del specs[4]  # test_core_energy_jump_at_normal_force_step
+    for spec in specs:
+        if unit:
+            for el in spec["compliances"] + spec["clutches"]:
+                el["ratio"] = 1.0
+            for c in spec["clutches"]:
+                c["scale"] = 1.0
+        r = CoreRun(spec, t, rtol=1e-9, atol=1e-9)
+        ke = sum(0.5 * b["inertia"] * r.col("speed_" + b["name"]) ** 2 for b in spec["bodies"])
+        pe = sum(np.array([SpringCurve(c["angles"], c["torques"], c["stiffness"]).energy(x)
+                           for x in r.col("twist_" + c["name"])]) for c in spec["compliances"])
+        losses = r.col("energy_clutch") + r.col("energy_hysteresis") + r.col("energy_damping")
+        W = source_work(spec, t, lambda b, r=r: r.col("angle_" + b),
+                         lambda b, r=r: r.col("speed_" + b))
+        total = ke + pe + losses - W
+        worst_e = max(worst_e, float(np.abs(total - total[0]).max() / (total[0] + np.abs(W).max())))
+        if unit and not any(b["ground_damping"] for b in spec["bodies"]):
+            P = sum(b["inertia"] * r.col("speed_" + b["name"]) for b in spec["bodies"])
+            scale = sum(b["inertia"] * np.abs(r.col("speed_" + b["name"])) for b in spec["bodies"])
+            worst_p = max(worst_p, float(np.abs(P - P[0]).max() / scale.max()))
+    # measured: energy 1.1e-7 (Karnopp), 1.1e-8 (mixed); momentum 0 (stick-slip, unit ratios)
+    assert worst_e < 1e-6 and worst_p < 1e-12
+
+
+# ---- 5. bad input through the core's limits ----------------------------------------------
+def _washer_chain(n_washers: int) -> Driveline:
+    d = preset("paper").to_dict()
+    n = n_washers + 2
+    d["bodies"] = [{"name": f"b{i}", "inertia": 0.1, "initial_speed": 10.0 if i == 0 else 0.0}
+                   for i in range(n)]
+    d["compliances"] = [{"name": f"k{i}", "first": f"b{i}", "second": f"b{i + 1}",
+                         "spring": {"stiffness": 1000.0}, "hysteresis": 1.0}
+                        for i in range(1, n - 1)]
+    d["clutches"][0]["first"], d["clutches"][0]["second"] = "b0", "b1"
+    d["outputs"] = {"judder_compliance": "k1", "vehicle_body": f"b{n - 1}", "speed_body": "b1",
+                    "vehicle_travel_per_radian": 0.01}
+    return Driveline.from_dict(d)
+
+
+def test_core_limits_refuse_with_a_named_value_error():
+    """17 hysteresis washers (the Python description allows them; the core holds 16)."""
+    _core.DrivelineModel(_washer_chain(16).native_spec())  # 16 is fine
+    dl = _washer_chain(17)
+    with pytest.raises(ValueError, match="at most 16 hysteresis washers"):
+        _core.DrivelineModel(dl.native_spec())
+    with pytest.raises(cj.ParameterError, match="at most 16 hysteresis washers") as e:
+        cj.simulate(dl, t_end=0.1)
+    assert "driveline" in str(e.value)
+    # spec-level limits the Python side never builds
+    spec = random_driveline(np.random.default_rng(1), n_bodies=4, normal="signal")
+    bad = copy.deepcopy(spec)
+    bad["clutches"][0]["normal_force"]["terms"] = [{"kind": "constant", "value": 1.0}] * 65
+    with pytest.raises(ValueError, match="at most 64 terms"):
+        _core.DrivelineModel(bad)
+    bad = copy.deepcopy(spec)
+    bad["bodies"] = bad["bodies"] * 9  # 36 bodies
+    with pytest.raises(ValueError, match="between 2 and 32"):
+        _core.DrivelineModel(bad)
+    bad = copy.deepcopy(spec)
+    bad["bodies"][1]["inertia"] = 0.0
+    with pytest.raises(ValueError, match="positive inertia"):
+        _core.DrivelineModel(bad)
+
+
+# ---- xfail reproducers of core bugs -------------------------------------------------------
+@pytest.mark.xfail(strict=True, reason="core: the Karnopp band's edge with static_peak p > 1 is "
+                   "z R (mu(R w0) + (p - 1) mu(0)) Fn (driveline_model.cpp mu_edge), the spec "
+                   "(driveline_spec.md, Friction models) and DrivelineReference say z R p mu(0) Fn")
+def test_core_band_edge_with_static_peak():
+    """Two bodies held in the band by a constant torque: the band torque per slip is
+    edge / w0. mu(v) = 0.4 + 0.05 v, R w0 = 0.05 m/s: the two readings differ by
+    0.4 % (241 vs 240 N m s/rad)."""
+    c = clutch("c", 0, 1, 80.0, model="karnopp")
+    c.update(lining={"name": "lin", "coefficients": [0.4, 0.05]}, static_peak=1.5,
+             band_speed=0.5)
+    spec = spec_of([body("a", 0.5, 10.0), body("b", 0.1, 10.0)], [c],
+                   sources=[source(0, [{"kind": "constant", "value": 30.0}])])
+    run = CoreRun(spec, np.linspace(0.0, 0.5, 51))
+    band = run.col("region_c") == 0
+    ratio = run.col("friction_torque_c")[band][10:] / run.col("slip_c")[band][10:]
+    fn = 80.0 / 0.08
+    spec_edge = 2 * 0.1 * 1.5 * 0.4 * fn  # z R p mu(0) Fn
+    assert np.allclose(ratio, spec_edge / 0.5, rtol=1e-9), (ratio[0], spec_edge / 0.5)
+
+
+@pytest.mark.xfail(strict=True, reason="core: mode_at tests a stick-slip element's slip for an "
+                   "exact 0.0; a rigid start through a ratio gives a rounding-level slip (the core "
+                   "computes -1.8e-15 where Python's w_a - n w_b is exactly 0), so the washer "
+                   "starts slipping (torque -H in row 0) and sticks only at t = 2.8e-12")
+def test_core_zero_slip_at_rounding_level():
+    n = 0.3
+    wa, wb = 10.0, 10.0 / n
+    assert wa - n * wb == 0.0
+    spec = spec_of([body("a", 0.1, wa), body("b", 0.2, wb)],
+                   compliances=[{"name": "k", "first": 0, "second": 1, "ratio": n, "angles": [],
+                                 "torques": [], "stiffness": [1000.0], "damping": 0.0,
+                                 "hysteresis": 5.0, "initial_twist": 0.0}],
+                   sources=[source(0, [{"kind": "constant", "value": 2.0}])])
+    run = CoreRun(spec, np.linspace(0.0, 0.1, 11))
+    ref = StickSlipReference(spec).integrate(np.linspace(0.0, 0.1, 11))
+    hold = ref.element_torques[0, 0]  # the washer holding the group against the source
+    m = run.model
+    assert m.mode_at(0.0, m.initial_state())[0] == [2]  # stuck from the start
+    assert not [e for e in run.events if e[1] in ("washer_stick", "washer_slip")]
+    assert abs(run.col("torque_k")[0] - hold) < 1e-9
+
+
+@pytest.mark.xfail(strict=True, reason="core: energy_clutch jumps by 2.9e-3 J at a Step of a "
+                   "capped stick-slip clutch's normal force (t = 0.03127 s, slip 5.2 rad/s) and by "
+                   "6.9e-3 J at the next Step (three washers released at once): losses minus the "
+                   "kinetic and spring energy lost is 1e-4 of the energy, 1e-10 elsewhere")
+def test_core_energy_jump_at_normal_force_step():
+    from clutchjudder._driveline_reference import SpringCurve
+
+    spec = random_specs(6, 21, **{**SS_KW, "n_bodies": (3, 12), "model": "mixed",
+                                  "hysteresis": 0.4, "sources": 0.6})[4]
+    assert not spec["sources"]
+    t = np.linspace(0.0, 0.1, 1001)
+    r = CoreRun(spec, t, rtol=1e-10, atol=1e-10)
+    ke = sum(0.5 * b["inertia"] * r.col("speed_" + b["name"]) ** 2 for b in spec["bodies"])
+    pe = sum(np.array([SpringCurve(c["angles"], c["torques"], c["stiffness"]).energy(x)
+                       for x in r.col("twist_" + c["name"])]) for c in spec["compliances"])
+    losses = r.col("energy_clutch") + r.col("energy_hysteresis") + r.col("energy_damping")
+    total = ke + pe + losses
+    assert np.abs(total - total[0]).max() < 1e-6 * total[0]
