@@ -85,6 +85,7 @@ class ErkStepper final : public Stepper {
     const double f = dilution(N + kEnergies, sys_.u->d->n_states + kEnergies);
     rk_.set_tolerances(opt.rtol / f, opt.atol / f, opt.max_step);
     rk_.set_root_count(sys_.u->d->n_roots);
+    rk_.set_check_frequency(sys_.u->d->fastest);
   }
   int restart(double t, const double* y, const double* q) override {
     V v = V::Zero();
@@ -159,7 +160,7 @@ struct ExponentialSystem {
       if (load_t_[i] == t) return load_[i];
     const int i = next_load_;
     next_load_ = (next_load_ + 1) % kLoads;
-    load_[i] = u->d->friction[static_cast<std::size_t>(u->forced)].load(t);
+    load_[i] = u->d->friction[static_cast<std::size_t>(u->forced)].load(t, u->mode.phase_start);
     load_t_[i] = t;
     return load_[i];
   }
@@ -445,6 +446,12 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
   double q[kEnergies] = {0.0, 0.0, 0.0};
   User& U = I.user;
   U.mode = mode_at(d, t, y.data(), U.cons);
+  {
+    // The stuck set mode_at chose, on the state itself: a rigid start's rounding-level slips
+    // projected away (momentum conserved), so each stuck element starts exactly at rest.
+    std::array<bool, kMaxFriction> none{};
+    resolve_stuck(d, t, y.data(), U.mode, U.cons, none);
+  }
 
   // A steady phase: linear with constant coefficients and every speed and twist at rest
   // relative to its law (dw/dt = 0, dtwist/dt = 0), as before cushion contact with the driven
@@ -457,6 +464,7 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
   double power[kEnergies] = {0.0, 0.0, 0.0};
   auto restart = [&]() {
     if (active) active->collect(st.stats);
+    U.mode.phase_start = t;
     active = I.stepper_for(d, t, opt.method);
     active->configure(opt);
     root_shifts(d, U.mode, y.data(), U.shift.data());
@@ -542,7 +550,9 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
         }
         if (!named) st.events.push_back({t, EventLawChange, -1, 0});
         ++next_stop;
-        // A load or a torque may jump here: the caps and the stuck set follow it.
+        // A load or a torque may jump here: the caps and the stuck set follow it (the values
+        // after the jump: the next phase starts here).
+        U.mode.phase_start = t;
         std::array<double, kMaxRoots> g{};
         roots(d, U.mode, U.cons, t, y.data(), g.data());
         for (int e = 0; e < d.n_friction; ++e) {

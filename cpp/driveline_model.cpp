@@ -232,11 +232,11 @@ void forces(const Driveline& d, const Mode& mode, const Constraints& c, double t
   }
   for (const Source& s : d.sources) {
     double dT;
-    F.f[s.body] += s.factor * s.eval(t, y[s.body], dT);
+    F.f[s.body] += s.factor * s.eval(t, y[s.body], dT, mode.phase_start);
   }
   for (int e = 0; e < d.n_friction; ++e) {
     const Friction& fe = d.friction[static_cast<std::size_t>(e)];
-    F.load[e] = fe.load(t);
+    F.load[e] = fe.load(t, mode.phase_start);
     if (mode.region[e] == Stuck) {
       F.mu[e] = fe.mu_zero;
       continue;
@@ -320,7 +320,7 @@ void linearise(const Driveline& d, const Mode& mode, const Constraints& c, doubl
   }
   for (const Source& s : d.sources) {
     double dT;
-    const double T = s.eval(t, y ? y[s.body] : 0.0, dT);
+    const double T = s.eval(t, y ? y[s.body] : 0.0, dT, mode.phase_start);
     f0[s.body] += s.factor * (T - dT * (y ? y[s.body] : 0.0));
     Fy(s.body, s.body) += s.factor * dT;
   }
@@ -328,7 +328,7 @@ void linearise(const Driveline& d, const Mode& mode, const Constraints& c, doubl
   for (int e = 0; e < d.n_friction; ++e) {
     if (mode.region[e] == Stuck) continue;
     const Friction& fe = d.friction[static_cast<std::size_t>(e)];
-    const double fn = fe.load(t);
+    const double fn = fe.load(t, mode.phase_start);
     const double w = y ? slip_of(fe, y) : 0.0;
     double dT = 0.0;
     const double T = friction_torque(fe, mode.region[e], mode.capped[e], w, fn, &dT);
@@ -388,7 +388,7 @@ void roots(const Driveline& d, const Mode& mode, const Constraints& c, double t,
     const Friction& fe = d.friction[static_cast<std::size_t>(e)];
     double* ge = g + kRootsPerFriction * e;
     const double w = slip_of(fe, y);
-    const double fn = holding ? F.load[e] : fe.load(t);
+    const double fn = holding ? F.load[e] : fe.load(t, mode.phase_start);
     if (!fe.exact) {
       ge[0] = w - fe.band_reduced;
       ge[1] = w + fe.band_reduced;
@@ -545,8 +545,11 @@ Mode mode_at(const Driveline& d, double t, const double* y_in, Constraints& c) {
       mode.region[e] = w - fe.band_reduced >= 0.0 ? SlipPositive
                        : (w + fe.band_reduced <= 0.0 ? SlipNegative : Band);
     } else {
+      // At zero slip to rounding (the tolerance of root_shifts: a rigid start through a ratio
+      // of 0.3 leaves 1e-15 rad/s), a candidate to stick.
+      const double tol = 1e-11 * (std::fabs(y_in[fe.a]) + std::fabs(fe.ratio * y_in[fe.b]));
       mode.region[e] = w > 0.0 ? SlipPositive : SlipNegative;
-      candidates[e] = w == 0.0;
+      candidates[e] = std::fabs(w) <= tol;
     }
     if (fe.clutch && std::isfinite(fe.torque_cap)) {
       const double fn = fe.load(t);

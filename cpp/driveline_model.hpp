@@ -60,16 +60,22 @@ struct Term {
   std::array<double, 4> p{};
   std::vector<double> time, value;  // table: linear between points, held beyond
 
-  double eval(double t) const {
+  // Value at t. A step (and a sine's start) jumps at its time s: there the value is the one
+  // after the jump unless `t_ref` (the start of the phase being integrated) is before s, so a
+  // phase that ends at s sees the value before the jump at its end point, as it must (its
+  // right-hand side, quadratures and collocation are those of the open interval); NaN: after.
+  double eval(double t, double t_ref = std::numeric_limits<double>::quiet_NaN()) const {
     switch (kind) {
       case TermConstant: return p[0];
-      case TermStep: return t >= p[0] ? p[1] : 0.0;
+      case TermStep: return t > p[0] || (t == p[0] && !(t_ref < p[0])) ? p[1] : 0.0;
       case TermRamp:
         if (t <= p[0]) return 0.0;
         if (t >= p[1]) return p[2];
         return p[2] * (t - p[0]) / (p[1] - p[0]);
       case TermSine:
-        return t >= p[3] ? p[0] * std::sin(2.0 * M_PI * p[1] * (t - p[3]) + p[2]) : 0.0;
+        return t > p[3] || (t == p[3] && !(t_ref < p[3]))
+                   ? p[0] * std::sin(2.0 * M_PI * p[1] * (t - p[3]) + p[2])
+                   : 0.0;
       default: {
         const std::size_t n = time.size();
         if (t <= time[0]) return value[0];
@@ -113,9 +119,9 @@ struct Term {
 
 struct Signal {
   std::vector<Term> terms;
-  double eval(double t) const {
+  double eval(double t, double t_ref = std::numeric_limits<double>::quiet_NaN()) const {
     double s = 0.0;
-    for (const Term& term : terms) s += term.eval(t);
+    for (const Term& term : terms) s += term.eval(t, t_ref);
     return s;
   }
   bool constant_after(double t) const {
@@ -167,10 +173,10 @@ struct Friction : Element {
   double mu_zero = 0.0;          // mu(0)
   double mu_edge = 0.0;          // mu at the band's edge, + (peak - 1) mu(0)
 
-  // Normal force [N] at t.
-  double load(double t) const {
+  // Normal force [N] at t (t_ref: the phase's start, Term::eval).
+  double load(double t, double t_ref = std::numeric_limits<double>::quiet_NaN()) const {
     if (normal == NormalConstant) return 1.0;
-    if (normal == NormalSignal) return signal.eval(t);
+    if (normal == NormalSignal) return signal.eval(t, t_ref);
     if (t <= contact_time) return 0.0;
     double h, dh;
     release.eval(t / release_time, h, dh);
@@ -216,12 +222,13 @@ struct Source {
   std::vector<double> speed, throttle, table;  // SourceMap: T(w, throttle), row-major speed x throttle
   Signal throttle_signal;
 
-  // T [N m] on the body and dT/dw_reduced at (t, w_reduced).
-  double eval(double t, double w, double& dT_dw) const {
+  // T [N m] on the body and dT/dw_reduced at (t, w_reduced) (t_ref: Term::eval).
+  double eval(double t, double w, double& dT_dw,
+              double t_ref = std::numeric_limits<double>::quiet_NaN()) const {
     dT_dw = 0.0;
-    if (kind == SourceSignal) return torque.eval(t);
+    if (kind == SourceSignal) return torque.eval(t, t_ref);
     const double x = factor * w;
-    const double th = throttle_signal.eval(t);
+    const double th = throttle_signal.eval(t, t_ref);
     const int ns = static_cast<int>(speed.size()), nt = static_cast<int>(throttle.size());
     auto bracket = [](const std::vector<double>& g, double v, int& i, double& u, bool& inside) {
       const int n = static_cast<int>(g.size());
@@ -254,6 +261,9 @@ struct Mode {
   std::array<signed char, kMaxFriction> region{};   // FrictionRegion per friction element
   std::array<bool, kMaxFriction> capped{};
   std::array<signed char, kMaxCompliances> stage{};
+  // Start of the phase being integrated in this mode [s]: the side of a signal's jump at the
+  // phase's end (Term::eval). NaN: the value after every jump at t.
+  double phase_start = std::numeric_limits<double>::quiet_NaN();
 };
 
 using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxStates, 1>;

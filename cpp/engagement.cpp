@@ -292,6 +292,7 @@ class ErkStepper final : public Stepper {
   int configure(const RunOptions& opt, int n_roots) override {
     rk_.set_tolerances(opt.rtol, opt.atol, opt.max_step);
     rk_.set_root_count(n_roots);
+    rk_.set_check_frequency(fastest_spring_frequency(*sys_.u->model));
     n_roots_ = n_roots;
     return 0;
   }

@@ -21,6 +21,12 @@
 namespace clutchjudder {
 
 constexpr int kMaxStages = 16;
+// Phase of the fastest mode [rad] between two points of a step where the switching functions
+// are looked at (set_check_frequency): the exponential integrator looks every radian too (its
+// quarter steps). Step ends alone miss a surface crossed and crossed back within a step: a
+// Karnopp band entered and left within 1.4 ms of a 7 ms Verner step was lost (a random
+// 12-body driveline, rtol 1e-8; tests/test_driveline_core.py).
+constexpr double kCheckPhase = 1.0;
 
 // Weighted RMS norm of an error estimate v at the state y, with CVODE/ARKODE weights
 // 1 / (rtol |y| + atol).
@@ -94,6 +100,11 @@ class RungeKutta {
     max_step_ = max_step > 0.0 ? max_step : std::numeric_limits<double>::infinity();
   }
   void set_root_count(int n) { n_roots_ = std::min(n, MaxRoots); }
+  // The switching functions are looked at every kCheckPhase / omega_fast inside a step too
+  // (omega_fast [rad/s]: an estimate of the fastest mode; 0: at the step ends only).
+  void set_check_frequency(double omega_fast) {
+    check_spacing_ = omega_fast > 0.0 ? kCheckPhase / omega_fast : std::numeric_limits<double>::infinity();
+  }
 
   // Start afresh at (t, y): the right-hand side is not continuous across a restart.
   // Returns 0, or RkRepeatedRhsError if f(t, y) is not finite.
@@ -364,10 +375,16 @@ class RungeKutta {
   // first point past the root, with each function's direction of crossing. A function that
   // was exactly zero at the previous point is inactive there, as in CVODE.
   void locate_roots() {
+    g_prev_ = g_;
+    const double h = t_ - t_prev_;
+    if (h > check_spacing_) {  // the points inside the step, every kCheckPhase of the fastest mode
+      const int n = static_cast<int>(std::min(std::ceil(h / check_spacing_), 256.0));
+      for (int k = 1; k < n; ++k)
+        if (row_crossing(t_prev_ + h * k / n)) return;  // the first root before it is pending
+    }
     std::array<double, MaxRoots> g_new{};
     sys_.roots(t_, y_, g_new.data());
     ++counters_.root_evals;
-    g_prev_ = g_;
     if (!find_root(t_, g_new)) g_ = g_new;
   }
 
@@ -413,6 +430,7 @@ class RungeKutta {
   const Tableau* imp_ = nullptr;
   System& sys_;
   double rtol_ = 1e-6, atol_ = 1e-8, max_step_ = std::numeric_limits<double>::infinity();
+  double check_spacing_ = std::numeric_limits<double>::infinity();
   int n_roots_ = 0;
 
   double t_ = 0.0, t_prev_ = 0.0, h_ = 0.0, err_prev_ = 1.0;

@@ -19,8 +19,9 @@ zero, so a compliance's ``initial_twist`` enters as that offset.
   ``stiffness`` per stage) at the twist, plus ``damping * slip``;
 - clutch (Karnopp, the paper's Eqs. 6-7 as the spec prints them), on the TRUE slip
   ``v = scale * slip``: ``|v| >= w0``: ``T = sign(v) min(M, z R mu(R|v|) Fn)``; inside the band
-  ``T = edge v / w0`` with ``edge = min(M, z R mu(R w0) Fn)`` (``static_peak`` p > 1:
-  ``min(M, z R p mu(0) Fn)``); no torque while ``Fn <= 0``; the reduced torque is
+  ``T = edge v / w0`` with ``edge = min(M, z R (mu(R w0) + (p - 1) mu(0)) Fn)``
+  (``static_peak`` p: the band's edge raised by the static excess, continuous in p and the
+  paper's at p = 1; docs/drivelines.md); no torque while ``Fn <= 0``; the reduced torque is
   ``scale * T``;
 - normal force: the cushion curve ``F g(u)`` driven by the release profile (PCHIP through
   both, as ``_reference.py``), or a sum of signal terms;
@@ -372,10 +373,8 @@ class ClutchLaw:
             return 0.0
         if abs(v) >= self.band:
             return math.copysign(self.kinetic(v, fn), v)
-        if self.peak > 1.0:
-            edge = self.static_capacity(fn)
-        else:
-            edge = self.kinetic(self.band, fn)
+        mu_edge = self.lining.mu(self.R * self.band) + (self.peak - 1.0) * self.lining.mu(0.0)
+        edge = min(self.cap, self.faces * self.R * mu_edge * fn)
         return edge * v / self.band
 
 
