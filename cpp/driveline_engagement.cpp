@@ -505,7 +505,12 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
     const double t_stop = next_stop < d.stops.size() ? std::min(d.stops[next_stop], t_final) : t_final;
     double t_ret = t;
     bool jumped = false;  // the steady phase's solution, written without the stepper
-    if (steady) {
+    if (next_stop < d.stops.size() && d.stops[next_stop] <= t) {
+      // A root found exactly at a stop: the stop is handled now (CVODE refuses a stop time
+      // that is not ahead of it).
+      flag = CV_TSTOP_RETURN;
+      jumped = true;
+    } else if (steady) {
       const double t0 = t;
       std::array<double, kMaxStates> y0s = y;
       const double q0[kEnergies] = {q[0], q[1], q[2]};
