@@ -27,6 +27,7 @@ constexpr int kMaxStages = 16;
 // Karnopp band entered and left within 1.4 ms of a 7 ms Verner step was lost (a random
 // 12-body driveline, rtol 1e-8; tests/test_driveline_core.py).
 constexpr double kCheckPhase = 1.0;
+constexpr int kCheckPoints = 8;
 
 // Weighted RMS norm of an error estimate v at the state y, with CVODE/ARKODE weights
 // 1 / (rtol |y| + atol).
@@ -377,8 +378,14 @@ class RungeKutta {
   void locate_roots() {
     g_prev_ = g_;
     const double h = t_ - t_prev_;
-    if (h > check_spacing_) {  // the points inside the step, every kCheckPhase of the fastest mode
-      const int n = static_cast<int>(std::min(std::ceil(h / check_spacing_), 256.0));
+    // The points inside the step: every kCheckPhase of the fastest mode, and (explicit steps,
+    // whose interpolant is cheap) at least kCheckPoints per step, as a slip that reverses
+    // through zero and back follows the friction's time scale, not the springs': a 1.5 ms
+    // reversal inside a 7 ms step of a random driveline was lost at one check per radian.
+    const int at_least = imp_ ? 1 : kCheckPoints;
+    if (h > check_spacing_ || at_least > 1) {
+      const double by_phase = h > check_spacing_ ? std::ceil(h / check_spacing_) : 1.0;
+      const int n = static_cast<int>(std::min(std::max(by_phase, static_cast<double>(at_least)), 256.0));
       for (int k = 1; k < n; ++k)
         if (row_crossing(t_prev_ + h * k / n)) return;  // the first root before it is pending
     }

@@ -698,3 +698,30 @@ def test_core_energy_jump_at_normal_force_step():
     losses = r.col("energy_clutch") + r.col("energy_hysteresis") + r.col("energy_damping")
     total = ke + pe + losses
     assert np.abs(total - total[0]).max() < 1e-6 * total[0]
+
+
+def test_verner_finds_a_slip_reversal_inside_one_step():
+    """Random stick-slip driveline 0 of seed 2 (washers too): clutch c0 slips through zero at
+    0.07888 s and back at 0.08038 s, 1.5 ms inside a 7 ms Verner step; at one check per radian
+    of the fastest spring mode (4 ms here) the reversal was lost and the run went 0.5 rad/s off.
+    Explicit steps are looked at in at least 8 points now."""
+    from _random_drivelines import random_driveline
+
+    spec = random_driveline(np.random.default_rng(2), model="stick-slip", hysteresis=0.3)
+    m = _core.DrivelineModel(spec)
+    t = np.linspace(0.0, 0.3, 61)
+    kinds = {v: k for k, v in _core.DRIVELINE_EVENT_KINDS.items()}
+
+    def run(method, rtol):
+        r = _core.run_driveline(m, m.initial_state(), t, rtol, rtol * 1e-2, 10**7, 10**5, 0.0,
+                                method=method)
+        assert r["flag"] == 0, r["message"]
+        return r, [(kinds[int(e[1])], int(e[2]), int(e[3])) for e in r["events"]]
+
+    ref, ref_events = run(0, 1e-11)
+    assert ("slip", 0, 1) in ref_events and ("slip", 0, -1) in ref_events
+    r, events = run(1, 1e-8)
+    assert events == ref_events
+    n = m.n_bodies
+    scale = np.abs(ref["output"][:, 1:1 + n]).max()
+    assert np.abs(r["output"][:, 1:1 + n] - ref["output"][:, 1:1 + n]).max() < 1e-4 * scale
