@@ -61,8 +61,9 @@ def _batch(params: list[Any], threads: int) -> dict[str, Any]:
                 "steps": np.zeros(1, np.int64), "error": [True]}
 
 
-def simulate_chunk(base: ClutchParameters | Driveline | Mapping[str, Any], values: Mapping[str, Sequence[Any]],
-                   count: int, threads: int | None = None) -> dict[str, Any]:
+def simulate_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
+                   values: Mapping[str, Sequence[Any]], count: int,
+                   threads: int | None = None) -> dict[str, Any]:
     """Simulate ``count`` samples: ``base`` with ``values[name][j]`` set for sample ``j``.
 
     Returns the columns status, flag, message, steps and the metrics (NaN where the sample
@@ -83,7 +84,8 @@ def _prepare_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
         if set(base) == {"driveline"}:
             base = Driveline.from_dict(base["driveline"])
         else:
-            base = ClutchParameters.from_dict(base.get("parameters", base) if set(base) == {"parameters"} else base)
+            params = base["parameters"] if set(base) == {"parameters"} else base
+            base = ClutchParameters.from_dict(params)
     names = list(values)
     out: dict[str, Any] = {
         "status": ["invalid"] * count, "flag": ["ParameterError"] * count, "message": [""] * count,
