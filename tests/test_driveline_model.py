@@ -670,3 +670,16 @@ def test_elements_and_builder():
     assert built == direct
     with pytest.raises(ParameterError):
         DrivelineBuilder().body("a", 1.0).build()  # no outputs
+
+
+def test_a_spring_has_at_most_the_cores_breaks():
+    import math as _m
+
+    from clutchjudder.driveline import Spring
+
+    d = tuple((1.0 + i, 0.1 * (i + 1)) for i in range(4)) + ((5.0, _m.inf),)
+    c = tuple((1.0 + i, -0.1 * (i + 1)) for i in range(3)) + ((4.0, -_m.inf),)
+    assert len(Spring(drive=d, coast=c).breakpoints()[0]) == 7  # the core's limit
+    c8 = tuple((1.0 + i, -0.1 * (i + 1)) for i in range(4)) + ((5.0, -_m.inf),)
+    with pytest.raises(ParameterError, match="at most 7 breaks"):
+        Spring(drive=d, coast=c8)

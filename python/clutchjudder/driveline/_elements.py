@@ -24,6 +24,7 @@ from ._base import Checked, check_keys, check_name, check_text, renamed, require
 from ._signals import Signal
 
 MAX_STAGES = 16  # stages of a spring on each side (drive, coast)
+MAX_BREAKS = 7  # breaks of a spring in all: the native core's kMaxDamperBreaks (cpp/model.hpp)
 MAX_MAP_SPEEDS = 1000  # speed points of an engine map
 MAX_MAP_THROTTLES = 100  # throttle points of an engine map
 INF = math.inf
@@ -151,6 +152,13 @@ class Spring(Checked):
                 if not k > 0:
                     raise ParameterError(f"{p}.drive", self.drive, "a linear spring needs a "
                                                                    "stiffness > 0")
+        # The native core holds at most MAX_BREAKS breaks a spring (cpp/model.hpp's
+        # kMaxDamperBreaks): the breaks of both sides, and one at zero where they differ there.
+        breaks = (len(drive) - 1) + (len(coast) - 1) + (drive[0][0] != coast[0][0])
+        if breaks > MAX_BREAKS:
+            raise ParameterError(f"{p}.drive", self.drive, f"a spring has at most {MAX_BREAKS} "
+                                 f"breaks in all (drive and coast stages less one each, and one at "
+                                 f"zero where their first stages differ); this one has {breaks}")
         object.__setattr__(self, "stiffness", k)
         object.__setattr__(self, "drive", drive)
         object.__setattr__(self, "coast", coast)
