@@ -167,3 +167,25 @@ def test_the_paper_preset_gives_every_paper_case_bit_for_bit(reading):
             for k, v in a.metrics.items():
                 assert _same(float(v), float(b.metrics[k])), (lining, model, k)
             np.testing.assert_array_equal(a.data, b.data)
+
+
+def test_a_driveline_sweep_takes_its_solver_options_from_base_solver(tmp_path):
+    from clutchjudder.sweep import SweepSpecError
+
+    d = {"name": "dmf-short", "n": 3, "seed": 5, "design": "random",
+         "base": {"driveline": "dual-mass-flywheel", "solver": {"t_end": 5.2, "output_rate_hz": 500.0}},
+         "parameters": {"compliances.arc_spring.hysteresis": {"dist": "uniform", "low": 5, "high": 15}}}
+    spec = SweepSpec.from_dict(d)
+    assert spec.solver == SHORT
+    assert SweepSpec.from_dict(spec.to_dict()).fingerprint() == spec.fingerprint()
+    df = sweep(spec, out=tmp_path / "s").to_pandas()
+    for j in range(3):
+        m = cj.simulate(spec.sample_parameters(j), solver=SHORT).metrics
+        assert df.loc[j, "final_speed_rpm"] == m["final_speed_rpm"]
+    # as a Dask worker receives it: the base dict with its solver
+    chunk = simulate_chunk(base_to_dict(spec.base, spec.solver), spec.sample(0, 1), 1)
+    assert chunk["metrics"]["final_speed_rpm"][0] == df.loc[0, "final_speed_rpm"]
+    with pytest.raises(SweepSpecError, match="base.solver"):
+        SweepSpec.from_dict({**d, "base": {"preset": "paper", "solver": {"t_end": 5.2}}})
+    with pytest.raises(SweepSpecError, match="base.solver.t_end"):
+        SweepSpec.from_dict({**d, "base": {"driveline": "dual-mass-flywheel", "solver": {"t_end": -1}}})

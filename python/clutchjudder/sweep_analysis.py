@@ -540,8 +540,8 @@ def write_report(result: Any, out: str | Path | None = None, *, metric: str | No
         base_line = (f"- base: {b.name}; lining {b.lining.name}; stiffness reading "
                      f"{b.stiffness_reading}; 0 .. {b.solver.t_end:g} s at "
                      f"{b.solver.output_rate_hz:g} Hz, rtol {b.solver.rtol:g}")
-    else:  # a driveline, on the default solver options
-        s = SolverOptions()
+    else:  # a driveline, on the spec's solver options (base.solver) or the defaults
+        s = spec.solver or SolverOptions()
         base_line = (f"- base: driveline {b.name} ({len(b.bodies)} bodies, {len(b.clutches)} "
                      f"clutches); 0 .. {s.t_end:g} s at {s.output_rate_hz:g} Hz, rtol {s.rtol:g}")
     lines += [f"- design: {spec.design}, {spec.n_samples} samples, seed {spec.seed}", base_line, ""]

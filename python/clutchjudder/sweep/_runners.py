@@ -18,7 +18,7 @@ import numpy as np
 
 from ..driveline import Driveline
 from ..errors import ParameterError
-from ..parameters import ClutchParameters
+from ..parameters import ClutchParameters, SolverOptions
 from ._base import _LOG, MAX_CHUNK_SIZE, MAX_THREADS, SweepError, _metric_names
 from ._names import apply_values
 from ._result import SweepResult
@@ -37,13 +37,15 @@ from ._storage import (
 
 # ---- simulating a chunk (runs locally or on a Dask worker) ---------------------------------
 
-def _batch(params: list[Any], threads: int) -> dict[str, Any]:
+def _batch(params: list[Any], threads: int, solver: SolverOptions | None = None) -> dict[str, Any]:
     """run_batch on ``params``; if it raises, bisect so only the samples that make it raise
     are recorded as errors (a failure never loses other samples)."""
     from ..batch import run_batch
 
     try:
-        out = run_batch(params, threads=threads)
+        # the solver only where a driveline base has one (run_batch's own default otherwise)
+        out = run_batch(params, threads=threads) if solver is None else \
+            run_batch(params, threads=threads, solver=solver)
         return {"metrics": {k: np.asarray(v, dtype=float) for k, v in out.metrics.items()},
                 "ok": np.asarray(out.ok, dtype=bool), "flag": [str(x) for x in out.flag_name],
                 "message": [str(x) for x in out.message], "steps": np.asarray(out.steps, dtype=np.int64),
@@ -51,7 +53,7 @@ def _batch(params: list[Any], threads: int) -> dict[str, Any]:
     except Exception as e:  # noqa: BLE001 - recorded per sample, never stops the sweep
         if len(params) > 1:
             h = len(params) // 2
-            a, b = _batch(params[:h], threads), _batch(params[h:], threads)
+            a, b = _batch(params[:h], threads, solver), _batch(params[h:], threads, solver)
             return {"metrics": {k: np.concatenate([a["metrics"][k], b["metrics"][k]]) for k in a["metrics"]},
                     "ok": np.concatenate([a["ok"], b["ok"]]), "flag": a["flag"] + b["flag"],
                     "message": a["message"] + b["message"], "steps": np.concatenate([a["steps"], b["steps"]]),
@@ -78,10 +80,13 @@ def simulate_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
 
 def _prepare_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
                    values: Mapping[str, Sequence[Any] | np.ndarray],
-                   count: int) -> dict[str, Any]:
-    """The parameter sets of a chunk (Python, holds the GIL); invalid ones recorded."""
+                   count: int, solver: SolverOptions | None = None) -> dict[str, Any]:
+    """The parameter sets of a chunk (Python, holds the GIL); invalid ones recorded.
+    ``solver``: the solver options of a driveline base (in a base dict: its "solver")."""
     if isinstance(base, Mapping):
-        if set(base) == {"driveline"}:
+        if "driveline" in base and set(base) <= {"driveline", "solver"}:
+            if "solver" in base:
+                solver = SolverOptions.from_dict(base["solver"], "base.solver")
             base = Driveline.from_dict(base["driveline"])
         else:
             params = base["parameters"] if set(base) == {"parameters"} else base
@@ -90,7 +95,8 @@ def _prepare_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
     out: dict[str, Any] = {
         "status": ["invalid"] * count, "flag": ["ParameterError"] * count, "message": [""] * count,
         "steps": np.zeros(count, dtype=np.int64),
-        "metrics": {k: np.full(count, np.nan) for k in _metric_names()}, "params": [], "where": []}
+        "metrics": {k: np.full(count, np.nan) for k in _metric_names()}, "params": [], "where": [],
+        "solver": solver}
     for j in range(count):
         try:
             p = apply_values(base, {nm: values[nm][j] for nm in names})
@@ -105,10 +111,10 @@ def _prepare_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
 
 def _run_prepared(prep: dict[str, Any], threads: int | None) -> dict[str, Any]:
     """Run the valid parameter sets of a prepared chunk natively and fill in their rows."""
-    params, where = prep.pop("params"), prep.pop("where")
+    params, where, solver = prep.pop("params"), prep.pop("where"), prep.pop("solver", None)
     status, flag, message, metrics = prep["status"], prep["flag"], prep["message"], prep["metrics"]
     if params:
-        out = _batch(params, threads or _default_threads())
+        out = _batch(params, threads or _default_threads(), solver)
         w = np.array(where)
         for k, arr in out["metrics"].items():
             if k in metrics:
@@ -304,7 +310,7 @@ def _run_threads(spec: SweepSpec, todo: Iterator[tuple[int, int]], finish: Calla
         pending = None
         for start, stop in todo:
             values = spec.sample(start, stop)
-            prep = _prepare_chunk(spec.base, values, stop - start)
+            prep = _prepare_chunk(spec.base, values, stop - start, spec.solver)
             fut = ex.submit(_run_prepared, prep, threads)
             if pending is not None:
                 finish(*pending[0], pending[1], pending[2].result())
@@ -352,7 +358,7 @@ def _run_dask(spec: SweepSpec, todo: Iterator[tuple[int, int]], finish: Callable
     futures: dict[Any, tuple[int, int, dict[str, np.ndarray]]] = {}
     try:
         assert spec.base is not None  # set by SweepSpec.__post_init__
-        base_dict = base_to_dict(spec.base)
+        base_dict = base_to_dict(spec.base, spec.solver)
         token = uuid.uuid4().hex[:12]
         n_threads = sum(client.nthreads().values()) or 1
         max_in_flight = max(2, 2 * n_threads)

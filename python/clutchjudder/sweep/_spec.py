@@ -16,7 +16,7 @@ import numpy as np
 
 from ..driveline import Driveline
 from ..errors import ParameterError
-from ..parameters import ClutchParameters, paper_parameters
+from ..parameters import ClutchParameters, SolverOptions, paper_parameters
 from . import _designs
 from ._base import (
     _DESIGN_BYTES_PER_VALUE,
@@ -36,12 +36,16 @@ from ._names import _resolve, apply_values, is_lining
 
 
 # ---- the specification ---------------------------------------------------------------------
-def base_to_dict(base: ClutchParameters | Driveline) -> dict[str, Any]:
+def base_to_dict(base: ClutchParameters | Driveline,
+                 solver: SolverOptions | None = None) -> dict[str, Any]:
     """The base as stored in a spec's dict (and sent to Dask workers): ``{"parameters": ...}``
-    or ``{"driveline": ...}``, which ``_base_from_dict`` reads back."""
+    or ``{"driveline": ..., "solver": ...}``, which ``SweepSpec.from_dict`` reads back."""
     if isinstance(base, ClutchParameters):
         return {"parameters": base.to_dict()}
-    return {"driveline": base.to_dict()}
+    out: dict[str, Any] = {"driveline": base.to_dict()}
+    if solver is not None:
+        out["solver"] = solver.to_dict()
+    return out
 
 
 def _check_fixed(base: ClutchParameters | Driveline, name: str, v: Any) -> None:
@@ -121,7 +125,8 @@ def _base_from_dict(d: Any, root: Path | None) -> ClutchParameters | Driveline:
     if not isinstance(d, Mapping):
         raise SweepSpecError("base", d, "must be a table (preset/lining/stiffness_reading, or "
                              "file, or driveline, and an optional 'set' table)")
-    allowed = {"preset", "lining", "stiffness_reading", "file", "parameters", "driveline", "set"}
+    allowed = {"preset", "lining", "stiffness_reading", "file", "parameters", "driveline", "set",
+               "solver"}
     extra = sorted(set(d) - allowed)
     if extra:
         raise SweepSpecError(f"base.{extra[0]}", d[extra[0]], f"unknown key; allowed: {sorted(allowed)}")
@@ -226,6 +231,8 @@ class SweepSpec:
     second_order: bool = True
     name: str = "sweep"
     report: Mapping[str, Any] = field(default_factory=dict)
+    #: solver options of a driveline base (a parameter set carries its own: ``solver.*``)
+    solver: SolverOptions | None = None
     _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -258,6 +265,12 @@ class SweepSpec:
         self._check_n()
         self._check_report()
         self._check_bounds()
+        if self.solver is not None:
+            if not isinstance(self.solver, SolverOptions):
+                raise SweepSpecError("base.solver", self.solver, "must be SolverOptions")
+            if isinstance(self.base, ClutchParameters):
+                raise SweepSpecError("base.solver", self.solver.to_dict(), "a parameter set "
+                                     "carries its own solver options: set solver.* in base.set")
 
     # ---- checks ----------------------------------------------------------------------------
     def _check_names(self) -> None:
@@ -507,7 +520,7 @@ class SweepSpec:
         if self.design == "saltelli":
             out["second_order"] = self.second_order
         assert self.base is not None  # set by __post_init__
-        out["base"] = base_to_dict(self.base)
+        out["base"] = base_to_dict(self.base, self.solver)
         out["parameters"] = {nm: d.to_dict() for nm, d in self.parameters.items()}
         if self.correlated:
             out["correlated"] = [g.to_dict() for g in self.correlated]
@@ -531,6 +544,16 @@ class SweepSpec:
         if not isinstance(params, Mapping):
             raise SweepSpecError("parameters", params, "must be a table of dotted name = distribution")
         base = _base_from_dict(d.get("base"), Path(root) if root is not None else None)
+        solver = None
+        if isinstance(d.get("base"), Mapping) and "solver" in d["base"]:
+            if "driveline" not in d["base"]:
+                raise SweepSpecError("base.solver", d["base"]["solver"], "applies to a driveline "
+                                     "base; a parameter set's solver options are set with "
+                                     "solver.* in base.set")
+            try:
+                solver = SolverOptions.from_dict(d["base"]["solver"], "base.solver")
+            except ParameterError as e:
+                raise SweepSpecError(e.field, e.value, e.allowed, e.unit) from None
         correlated = d.get("correlated", ())
         if isinstance(correlated, Mapping):
             correlated = [correlated]
@@ -538,7 +561,7 @@ class SweepSpec:
                   if k in d}
         if isinstance(correlated, list):
             correlated = tuple(correlated)
-        return cls(parameters=dict(params), base=base, correlated=correlated, **kwargs)
+        return cls(parameters=dict(params), base=base, correlated=correlated, solver=solver, **kwargs)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> SweepSpec:
