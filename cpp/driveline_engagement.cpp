@@ -533,6 +533,19 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
     } else {
       flag = active->advance(t_out[row], t_stop, opt.max_steps - st.stats.steps, t_ret);
     }
+    if (!jumped && flag == RkErrorFailure && active == I.bucket(d.n_states).forced()) {
+      // The forced exponential's collocation did not converge (exponential_phase.hpp): the
+      // phase goes on with Verner from where it stopped, to the next switch.
+      active->read(y.data(), q);
+      t = t_ret;
+      active->collect(st.stats);
+      active = I.bucket(d.n_states).erk();
+      active->configure(opt);
+      flag = active->restart(t, y.data(), q);
+      if (flag != 0) return fail(flag, t);
+      ++st.stats.restarts;
+      continue;
+    }
     if (!jumped && flag < 0) {
       active->collect(st.stats);
       active->read(y.data(), q);

@@ -176,9 +176,16 @@ class ExponentialPhase {
         if (!(err <= 1.0)) {
           // halve the steps to t_end: the tiling stays exact, and the ladder is cached
           ++counters_.error_test_fails;
+          // A collocation that passes only at 2^-kMaxHalvings of the longest step does not
+          // converge as h^5 (it would take ~1e6 steps a row): a failure, which the general
+          // driver meets with Runge-Kutta for the phase.
+          if (halvings_ >= kMaxHalvings) {
+            t_ret = t_;
+            return RkErrorFailure;
+          }
           h *= 0.5;
           left *= 2;
-          if (halvings_ < kMaxHalvings) ++halvings_;
+          ++halvings_;
           lad = h > 16.0 * std::numeric_limits<double>::epsilon() * std::fabs(t0) ? ladder_for(h) : nullptr;
           if (!lad) {
             t_ret = t_;

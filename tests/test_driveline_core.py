@@ -725,3 +725,24 @@ def test_verner_finds_a_slip_reversal_inside_one_step():
     n = m.n_bodies
     scale = np.abs(ref["output"][:, 1:1 + n]).max()
     assert np.abs(r["output"][:, 1:1 + n] - ref["output"][:, 1:1 + n]).max() < 1e-4 * scale
+
+
+def test_a_forced_phase_whose_collocation_does_not_converge_goes_on_with_verner():
+    """Random Karnopp driveline 36 of seed 12: three clutches in their bands, one under a
+    table-ramped load (the forced phase). Its collocation passed only at 2^-20 of the longest
+    step, and auto ran out of solver.max_steps at 0.282 s (ARK_TOO_MUCH_WORK) where Verner and
+    BDF finish. A collocation that needs 20 halvings is a failure now, and the general driver
+    goes on with Verner for the phase. (Why the estimate does not shrink there is open.)"""
+    from _random_drivelines import random_driveline
+
+    rng = np.random.default_rng(12)
+    for _ in range(37):
+        spec = random_driveline(rng, model="karnopp", hysteresis=0.0)
+    m = _core.DrivelineModel(spec)
+    t = np.linspace(0.0, 0.4, 81)
+    auto = _core.run_driveline(m, m.initial_state(), t, 1e-8, 1e-10, 10**6, 10**5, 0.0, method=2)
+    assert auto["flag"] == 0, auto["message"]
+    ref = _core.run_driveline(m, m.initial_state(), t, 1e-11, 1e-13, 10**7, 10**5, 0.0, method=0)
+    n = m.n_bodies
+    scale = np.abs(ref["output"][:, 1:1 + n]).max()
+    assert np.abs(auto["output"][:, 1:1 + n] - ref["output"][:, 1:1 + n]).max() < 1e-6 * scale
