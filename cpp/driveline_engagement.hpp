@@ -36,15 +36,7 @@ struct Event {
   int value;
 };
 
-struct Status {
-  int flag = 0;
-  std::string flag_name = "SUCCESS";
-  std::string message;
-  double t_reached = 0.0;
-  int rows_filled = 0;
-  SolverStats stats;
-  std::vector<Event> events;
-};
+using Status = RunStatusOf<Event>;
 
 class Engagement {
  public:

@@ -1,6 +1,7 @@
 #include "engagement.hpp"
 
 #include "exponential_phase.hpp"
+#include "integrator_report.hpp"
 #include "runge_kutta.hpp"
 #include "cvodes_bdf.hpp"
 #include "sundials_raii.hpp"
@@ -314,25 +315,9 @@ class ErkStepper final : public Stepper {
     q[1] = v[kStates + 1];
   }
   void root_info(int* info) override { std::copy_n(rk_.root_info().begin(), n_roots_, info); }
-  void collect(SolverStats& s) override {
-    const RkCounters& c = rk_.counters();
-    s.steps += c.steps;
-    s.explicit_steps += c.steps;
-    s.rhs_evals += c.rhs_evals;
-    s.err_test_fails += c.error_test_fails;
-    s.root_evals += c.root_evals;
-    if (c.last_step > 0) s.last_step = c.last_step;
-  }
+  void collect(SolverStats& s) override { add_runge_kutta_counters(rk_.counters(), s); }
   std::string flag_name(int flag) const override { return take_name(ARKodeGetReturnFlagName(flag)); }
-  std::string failure_message(int flag) const override {
-    switch (flag) {
-      case RkTooMuchWork: return "Runge-Kutta: the step budget (solver.max_steps) ran out";
-      case RkErrorFailure:
-        return "Runge-Kutta: repeated error test failures or a step too small for the time";
-      case RkRepeatedRhsError: return "Runge-Kutta: the right-hand side kept giving non-finite values";
-      default: return "";
-    }
-  }
+  std::string failure_message(int flag) const override { return runge_kutta_failure(flag); }
 
  private:
   ErkSystem sys_;
@@ -438,26 +423,10 @@ class ExponentialStepper final : public Stepper {
   void read(double* y, double* q) override { phase_.read(y, q); }
   void root_info(int* info) override { std::copy_n(phase_.root_info().begin(), n_roots_, info); }
   void collect(SolverStats& s) override {
-    const RkCounters& c = phase_.counters();
-    s.steps += c.steps;
-    s.exponential_steps += c.steps;
-    s.err_test_fails += c.error_test_fails;
-    s.root_evals += c.root_evals;
-    s.jac_evals += 1;  // the linear part, once per phase
-    s.exponentials += phase_.exponentials();
-    if (c.last_step > 0) s.last_step = c.last_step;
+    add_exponential_counters(phase_.counters(), phase_.exponentials(), s);
   }
   std::string flag_name(int flag) const override { return take_name(ARKodeGetReturnFlagName(flag)); }
-  std::string failure_message(int flag) const override {
-    switch (flag) {
-      case RkTooMuchWork: return "exponential integrator: the step budget (solver.max_steps) ran out";
-      case RkErrorFailure:
-        return "exponential integrator: the matrix exponential is not finite, or the friction "
-               "collocation failed down to a step too small for the time";
-      case RkRepeatedRhsError: return "exponential integrator: the linear part is not finite";
-      default: return "";
-    }
-  }
+  std::string failure_message(int flag) const override { return exponential_failure(flag); }
 
  private:
   ExponentialSystem sys_;

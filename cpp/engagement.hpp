@@ -91,15 +91,19 @@ constexpr int kBadInput = -1002;
 constexpr int kNegativeFriction = -1003;  // the lining's mu(v) reached 0 at a slip speed reached
 constexpr int kModeMismatch = -1004;      // the state left its mode with no switch seen
 
-struct RunStatus {
+// How a run ended, for either driver (its own kind of event: Event here, dl::Event for any
+// driveline).
+template <class EventType>
+struct RunStatusOf {
   int flag = 0;             // 0 on success, else a CVODE flag (< 0) or one of ours
   std::string flag_name = "SUCCESS";
   std::string message;      // CVODE's own error text where it gave one
   double t_reached = 0.0;
   int rows_filled = 0;
   SolverStats stats;
-  std::vector<Event> events;
+  std::vector<EventType> events;
 };
+using RunStatus = RunStatusOf<Event>;
 
 class Engagement {
  public:
