@@ -44,6 +44,16 @@ SUFFIX_UNITS: dict[str, str] = {"_s": "s", "_pct": "%", "_hz": "Hz", "_Nm": "N m
 INDEXED_NAME = re.compile(r"^(?P<path>[A-Za-z_][A-Za-z0-9_.\-]*)\[(?P<i>\d+)\]$")
 
 
+def output_times(t_end: float, rate_hz: float) -> np.ndarray:
+    """The output grid 0, 1/rate, ... up to and including t_end [s] (of every run: the paper's
+    chain, any driveline, a batch)."""
+    n = int(math.floor(t_end * rate_hz + 1e-9))
+    t = np.arange(n + 1) / rate_hz
+    if t[-1] < t_end * (1 - 1e-12):
+        t = np.append(t, t_end)
+    return t
+
+
 def metrics_dict(values: np.ndarray) -> dict[str, float]:
     """Name the native metric vector; ``locked_up`` as bool and ``reslips`` as int."""
     out: dict[str, float] = {}

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _core
+from ._common import output_times
 from .driveline_result import DrivelineResult
 from .errors import IntegrationError, ParameterError
 from .parameters import SOLVER_METHODS, SolverOptions
@@ -36,8 +37,6 @@ def simulate_driveline(driveline: Driveline, solver: SolverOptions | None = None
     output grid, method and limits. Raises :class:`IntegrationError` (with the partial result)
     when the integrator fails.
     """
-    from .simulate import output_times
-
     s = SolverOptions() if solver is None else solver
     if model is None:
         model = native_driveline(driveline)

@@ -9,12 +9,12 @@ the general core (:mod:`clutchjudder.driveline_simulate`).
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
 from . import _core
+from ._common import output_times
 from .errors import IntegrationError
 from .parameters import SOLVER_METHODS, ClutchParameters, SolverOptions
 from .result import Result
@@ -24,15 +24,6 @@ if TYPE_CHECKING:
     from .driveline_result import DrivelineResult
 
 CORES = ("auto", "paper", "general")
-
-
-def output_times(t_end: float, rate_hz: float) -> np.ndarray:
-    """The output grid 0, 1/rate, ... up to and including t_end [s]."""
-    n = int(math.floor(t_end * rate_hz + 1e-9))
-    t = np.arange(n + 1) / rate_hz
-    if t[-1] < t_end * (1 - 1e-12):
-        t = np.append(t, t_end)
-    return t
 
 
 def failure_message(params: ClutchParameters, flag_name: str, message: str) -> str:
