@@ -612,6 +612,15 @@ def test_core_limits_refuse_with_a_named_value_error():
 
 
 # ---- reproducers of core bugs (fixed) -------------------------------------------------------
+def _run_with_events(m, t, method, rtol, values=True):
+    """A successful native run and its events as (kind, element[, value])."""
+    kinds = {v: k for k, v in _core.DRIVELINE_EVENT_KINDS.items()}
+    r = _core.run_driveline(m, m.initial_state(), t, rtol, rtol * 1e-2, 10**7, 10**5, 0.0,
+                            method=method)
+    assert r["flag"] == 0, r["message"]
+    return r, [(kinds[int(e[1])], int(e[2]), *((int(e[3]),) if values else ())) for e in r["events"]]
+
+
 def test_verner_finds_a_band_entered_and_left_within_one_step():
     """Random driveline 34 of seed 0 (12 bodies): its clutch enters the Karnopp band at
     0.14535 s and leaves it 1.4 ms later, inside one Verner step; with the switching functions
@@ -624,13 +633,9 @@ def test_verner_finds_a_band_entered_and_left_within_one_step():
         spec = random_driveline(rng)
     m = _core.DrivelineModel(spec)
     t = np.linspace(0.0, 0.3, 61)
-    kinds = {v: k for k, v in _core.DRIVELINE_EVENT_KINDS.items()}
 
     def run(method, rtol):
-        r = _core.run_driveline(m, m.initial_state(), t, rtol, rtol * 1e-2, 10**7, 10**5, 0.0,
-                                method=method)
-        assert r["flag"] == 0, r["message"]
-        return r, [(kinds[int(e[1])], int(e[2])) for e in r["events"]]
+        return _run_with_events(m, t, method, rtol, values=False)
 
     ref, ref_events = run(0, 1e-11)
     assert ("lock_up", 0) in ref_events
@@ -710,13 +715,9 @@ def test_verner_finds_a_slip_reversal_inside_one_step():
     spec = random_driveline(np.random.default_rng(2), model="stick-slip", hysteresis=0.3)
     m = _core.DrivelineModel(spec)
     t = np.linspace(0.0, 0.3, 61)
-    kinds = {v: k for k, v in _core.DRIVELINE_EVENT_KINDS.items()}
 
     def run(method, rtol):
-        r = _core.run_driveline(m, m.initial_state(), t, rtol, rtol * 1e-2, 10**7, 10**5, 0.0,
-                                method=method)
-        assert r["flag"] == 0, r["message"]
-        return r, [(kinds[int(e[1])], int(e[2]), int(e[3])) for e in r["events"]]
+        return _run_with_events(m, t, method, rtol)
 
     ref, ref_events = run(0, 1e-11)
     assert ("slip", 0, 1) in ref_events and ("slip", 0, -1) in ref_events
