@@ -9,7 +9,7 @@ import sys
 import time
 import uuid
 import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ from ..driveline._launches import LaunchSchedule
 from ..errors import ParameterError
 from ..parameters import ClutchParameters, SolverOptions
 from ._base import _LOG, MAX_CHUNK_SIZE, MAX_THREADS, SweepError, _metric_names
+from ._fast import FastChunk, plan_fast_chunk
 from ._names import apply_values
 from ._result import SweepResult
 from ._spec import SweepSpec, base_to_dict
@@ -96,7 +97,9 @@ def _prepare_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
                    values: Mapping[str, Sequence[Any] | np.ndarray],
                    count: int, solver: SolverOptions | None = None,
                    launches: int | None = None, schedule: LaunchSchedule | None = None) -> dict[str, Any]:
-    """The parameter sets of a chunk (Python, holds the GIL); invalid ones recorded.
+    """The parameter sets of a chunk (Python, holds the GIL); invalid ones recorded. A
+    parameter-set base with plain numbers swept is planned for run_batch_overrides instead
+    (:mod:`._fast`: only the samples a check may refuse are built here, in "fast").
     ``solver``: the solver options of a driveline base (in a base dict: its "solver");
     ``launches``: the per-launch columns too; ``schedule``: each sample's driveline repeated
     so (in a base dict: its "launches")."""
@@ -110,13 +113,28 @@ def _prepare_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
         else:
             params = base["parameters"] if set(base) == {"parameters"} else base
             base = ClutchParameters.from_dict(params)
-    names = list(values)
     out: dict[str, Any] = {
         "status": ["invalid"] * count, "flag": ["ParameterError"] * count, "message": [""] * count,
         "steps": np.zeros(count, dtype=np.int64),
         "metrics": {k: np.full(count, np.nan) for k in _names(launches)}, "params": [], "where": [],
-        "solver": solver, "launches": launches}
-    for j in range(count):
+        "solver": solver, "launches": launches, "fast": None}
+    # a parameter-set base with plain numbers swept: run_batch_overrides builds the models in
+    # C++; only the samples one of the parameters' checks may refuse are built here
+    fast = plan_fast_chunk(base, values, count, solver, launches, schedule)
+    if fast is None:
+        _build_samples(base, values, range(count), schedule, out)
+    else:
+        _build_samples(base, values, fast.suspects.tolist(), schedule, out)
+        out["fast"] = fast
+    return out
+
+
+def _build_samples(base: ClutchParameters | Driveline, values: Mapping[str, Sequence[Any] | np.ndarray],
+                   indices: Iterable[int], schedule: LaunchSchedule | None, out: dict[str, Any]) -> None:
+    """The object path: the parameter sets of samples ``indices`` appended to ``out["params"]``
+    (their indices to ``out["where"]``), an invalid one's error recorded in its row."""
+    names = list(values)
+    for j in indices:
         try:
             p = apply_values(base, {nm: values[nm][j] for nm in names})
             if schedule is not None:  # the sample's own launch, repeated
@@ -127,16 +145,43 @@ def _prepare_chunk(base: ClutchParameters | Driveline | Mapping[str, Any],
             continue
         out["params"].append(p)
         out["where"].append(j)
-    return out
+
+
+def _run_fast(prep: dict[str, Any], fast: FastChunk, threads: int) -> None:
+    """Run the fast samples of a chunk with run_batch_overrides and fill in their rows (no
+    Python work per sample but per failure); if it raises, the object path runs them."""
+    try:
+        res = fast.run(threads)
+    except Exception as e:  # noqa: BLE001 - the object path then runs (or records) them
+        _LOG.debug("run_batch_overrides raised (%s: %s); the chunk's samples take the object path",
+                   type(e).__name__, e)
+        _build_samples(fast.base, fast.given, fast.where.tolist(), None, prep)
+        return
+    w = fast.where
+    for k, arr in res.metrics.items():
+        if k in prep["metrics"]:
+            prep["metrics"][k][w] = arr
+    prep["steps"][w] = res.steps
+    cols = {k: np.array(prep[k], dtype=object) for k in ("status", "flag", "message")}
+    cols["status"][w], cols["flag"][w], cols["message"][w] = "ok", "SUCCESS", ""
+    for i in np.flatnonzero(~np.asarray(res.ok)).tolist():  # the failures only
+        j = int(w[i])
+        cols["status"][j], cols["flag"][j], cols["message"][j] = "failed", res.flag_name(i), res.message(i)
+    for k, col in cols.items():
+        prep[k] = col.tolist()
 
 
 def _run_prepared(prep: dict[str, Any], threads: int | None) -> dict[str, Any]:
     """Run the valid parameter sets of a prepared chunk natively and fill in their rows."""
+    threads = threads or _default_threads()
+    fast = prep.pop("fast", None)
+    if fast is not None and len(fast.where):
+        _run_fast(prep, fast, threads)
     params, where, solver = prep.pop("params"), prep.pop("where"), prep.pop("solver", None)
     launches = prep.pop("launches", None)
     status, flag, message, metrics = prep["status"], prep["flag"], prep["message"], prep["metrics"]
     if params:
-        out = _batch(params, threads or _default_threads(), solver, launches)
+        out = _batch(params, threads, solver, launches)
         w = np.array(where)
         for k, arr in out["metrics"].items():
             if k in metrics:
