@@ -67,6 +67,9 @@ ARBITERS = {"erk_1e-12": {"solver.method": "erk", "solver.rtol": 1e-12, "solver.
 #: The issue's engineering-accuracy targets: lock-up time [s], final speeds [rad/s].
 TARGET_LOCKUP_S = 1e-4
 TARGET_SPEED_RAD_S = 0.1
+#: Output rate of the reference's second run on a disagreeing sample [Hz]: 10 rows in a
+#: 0.1 ms excursion, to say how far past the switch the reference goes in it.
+DENSE_HZ = 100_000.0
 
 _SAMPLES: list = []  # set in the parent before the pool forks: the workers index it
 
@@ -84,6 +87,7 @@ def solve(p, overrides: dict) -> dict:
             "reslips": int(r.metrics["reslips"]),
             "slips_after_lockup": sum(k == "slip" and t > lock for t, k in events),
             "intervals": slip_intervals(events, lock, float(r.t[-1])),
+            "stages": stage_intervals(r.events, float(r.t[-1])),
             "final_speeds": [float(r.speed[b][-1]) for b in BODIES]}
 
 
@@ -106,9 +110,22 @@ def slip_intervals(events: list[tuple[float, str]], lock: float,
     return out
 
 
+def stage_intervals(events, t_end: float) -> list[tuple[int, float, float]]:
+    """(stage, start, end) of every stay in one damper stage, from its "damper_stage" events
+    (0 coast second stage, 1 first stage, 2 drive second stage; the stay before the first
+    event is not known from the events and is left out)."""
+    ev = [(float(e.t), int(e.value)) for e in events if e.kind == "damper_stage"]
+    return [(v, t, ev[k + 1][0] if k + 1 < len(ev) else t_end) for k, (t, v) in enumerate(ev)]
+
+
 def unmatched(a: list[tuple[float, float]], b: list[tuple[float, float]]) -> list:
     """The intervals of a that no interval of b overlaps (closed intervals)."""
     return [x for x in a if not any(x[0] <= y[1] and y[0] <= x[1] for y in b)]
+
+
+def unmatched_stages(a: list[tuple[int, float, float]], b: list[tuple[int, float, float]]) -> list:
+    """The stays of a that no stay of b in the same stage overlaps (closed intervals)."""
+    return [x for x in a if not any(x[0] == y[0] and x[1] <= y[2] and y[1] <= x[2] for y in b)]
 
 
 def max_paired_dt(ev_a: list[tuple[float, str]], ev_b: list[tuple[float, str]]) -> float:
@@ -129,8 +146,12 @@ def compare(c: dict, ref: dict) -> dict:
     """The candidate's figures against the reference (both ran)."""
     kinds_c, kinds_r = [k for _, k in c["events"]], [k for _, k in ref["events"]]
     cc, cr = clutch(c["events"]), clutch(ref["events"])
-    lost = unmatched(ref["intervals"], c["intervals"])
-    spurious = unmatched(c["intervals"], ref["intervals"])
+    lost = [{"start": a, "end": b} for a, b in unmatched(ref["intervals"], c["intervals"])]
+    spurious = [{"start": a, "end": b} for a, b in unmatched(c["intervals"], ref["intervals"])]
+    lost_st = [{"stage": k, "start": a, "end": b}
+               for k, a, b in unmatched_stages(ref["stages"], c["stages"])]
+    spurious_st = [{"stage": k, "start": a, "end": b}
+                   for k, a, b in unmatched_stages(c["stages"], ref["stages"])]
     lock_c, lock_r = c["lockup"], ref["lockup"]
     if math.isnan(lock_c) and math.isnan(lock_r):
         lock_dt = 0.0
@@ -147,20 +168,54 @@ def compare(c: dict, ref: dict) -> dict:
            "lockup_dt": lock_dt,
            "final_speed_err": float(np.max(np.abs(np.subtract(c["final_speeds"],
                                                               ref["final_speeds"])))),
-           "lost": lost, "spurious": spurious}
+           "lost": lost, "spurious": spurious,
+           "lost_stages": lost_st, "spurious_stages": spurious_st}
     out["disagrees"] = bool(
-        not out["clutch_kinds_equal"] or lost or spurious or c["reslips"] != ref["reslips"]
+        not out["clutch_kinds_equal"] or lost or spurious or lost_st or spurious_st
+        or c["reslips"] != ref["reslips"]
         or not abs(lock_dt) <= TARGET_LOCKUP_S or not out["final_speed_err"] <= TARGET_SPEED_RAD_S)
     return out
 
 
 def agrees_with(x: dict, y: dict) -> bool:
-    """Same clutch event kinds and the same slip intervals (each overlapping the other's)."""
+    """Same clutch event kinds, the same slip intervals and damper stays (each overlapping
+    the other's)."""
     if x["failed"] or y["failed"]:
         return False
     return ([k for _, k in clutch(x["events"])] == [k for _, k in clutch(y["events"])]
             and not unmatched(x["intervals"], y["intervals"])
-            and not unmatched(y["intervals"], x["intervals"]))
+            and not unmatched(y["intervals"], x["intervals"])
+            and not unmatched_stages(x["stages"], y["stages"])
+            and not unmatched_stages(y["stages"], x["stages"]))
+
+
+def depths(p, rec: dict) -> None:
+    """Add to each lost or spurious excursion how far past its switch the reference goes in
+    it (on DENSE_HZ rows): the largest |omega| - omega0 [rad/s] in a slip interval, the largest
+    twist past the break angle into the stage [rad] in a damper stay; negative if the
+    reference stays on the other side; NaN with no row in the interval. A depth far above
+    the candidate's own error there says the candidate lost a resolved event, not a graze."""
+    try:
+        r = cj.simulate(p.replace(**{**REFERENCE, "solver.output_rate_hz": DENSE_HZ}))
+    except Exception:  # noqa: BLE001 - the depths are left out
+        return
+    t, w, th = r.t, np.abs(r.slip_speed) - p.clutch.karnopp_band, r.twist["damper"]
+    tp, tn = p.damper.break_angle_drive, p.damper.break_angle_coast
+    into = {0: tn - th, 1: np.minimum(th - tn, tp - th), 2: th - tp}
+
+    def rows(x: dict) -> slice:  # the rows in [start, end]
+        return slice(int(np.searchsorted(t, x["start"], "left")),
+                     int(np.searchsorted(t, x["end"], "right")))
+
+    for name in CANDIDATES:
+        for x in rec.get(name, {}).get("lost", []) + rec.get(name, {}).get("spurious", []):
+            m = rows(x)
+            x["ref_peak_excess_rad_s"] = float(w[m].max()) if m.stop > m.start else math.nan
+        for x in (rec.get(name, {}).get("lost_stages", [])
+                  + rec.get(name, {}).get("spurious_stages", [])):
+            m = rows(x)
+            x["ref_peak_into_stage_rad"] = (float(into[x["stage"]][m].max())
+                                            if m.stop > m.start else math.nan)
 
 
 def one_sample(i: int) -> dict:
@@ -181,13 +236,15 @@ def one_sample(i: int) -> dict:
             rec[name] = compare(r, ref)
             disagree = disagree or rec[name]["disagrees"]
     rec["disagrees"] = disagree
-    if disagree:  # the event times, and what two more references say
+    if disagree:  # the event times, what two more references say, how deep the excursions go
+        depths(p, rec)
         rec["events"] = {name: r.get("events") for name, r in {"reference": ref, **runs}.items()}
         arb = {name: solve(p, kw) for name, kw in ARBITERS.items()}
         rec["arbiters"] = {
             name: {"failed": a["failed"],
                    "events": clutch(a["events"]) if not a["failed"] else None,
-                   "intervals": a.get("intervals"), "reslips": a.get("reslips"),
+                   "intervals": a.get("intervals"), "stages": a.get("stages"),
+                   "reslips": a.get("reslips"),
                    "lockup": a.get("lockup"),
                    "agrees_with": [n for n, r in {"reference": ref, **runs}.items()
                                    if agrees_with(a, r)]}
@@ -207,36 +264,38 @@ def summarise(recs: list[dict]) -> dict:
     ref_reslips = {r["i"]: r["reference"]["reslips"] for r in recs if "reference" in r}
     for name in CANDIDATES:
         rows = [(r["i"], r[name]) for r in recs if name in r]
-        lost = [(i, iv) for i, c in rows for iv in c["lost"]]
-        spur = [(i, iv) for i, c in rows for iv in c["spurious"]]
-        lock = [(abs(c["lockup_dt"]), i) for i, c in rows]
-        speed = [(c["final_speed_err"], i) for i, c in rows]
-        edt = [(c["max_event_dt"], i) for i, c in rows
-               if c["kinds_equal"] and math.isfinite(c["max_event_dt"])]
         out[name] = {
             "compared": len(rows),
             "failures": [r["i"] for r in recs if name in r["failures"]],
-            "event_sequences_differ": sum(not c["kinds_equal"] for _, c in rows),
+            "event_sequences_differ": [i for i, c in rows if not c["kinds_equal"]],
             "clutch_event_sequences_differ": [i for i, c in rows if not c["clutch_kinds_equal"]],
             "reslip_counts_differ": [i for i, c in rows if c["reslips"] != ref_reslips[i]],
             "slips_after_lockup": sum(c["slips_after_lockup"] for _, c in rows),
             "slip_intervals": sum(c["n_intervals"] for _, c in rows),
-            "lost_reslips": len(lost),
-            "lost_reslips_at_least_min_duration": sum(e - s >= RESLIP_MIN_DURATION_S
-                                                      for _, (s, e) in lost),
-            "lost": [{"i": i, "start": s, "end": e, "duration_s": e - s} for i, (s, e) in lost],
-            "spurious_reslips": len(spur),
-            "spurious_reslips_at_least_min_duration": sum(e - s >= RESLIP_MIN_DURATION_S
-                                                          for _, (s, e) in spur),
-            "spurious": [{"i": i, "start": s, "end": e, "duration_s": e - s}
-                         for i, (s, e) in spur],
-            "worst_lockup_err_s": max(lock, default=(math.nan, None)),
-            "lockup_over_target": sum(not x <= TARGET_LOCKUP_S for x, _ in lock),
-            "worst_final_speed_err_rad_s": max(speed, default=(math.nan, None)),
-            "final_speed_over_target": sum(not x <= TARGET_SPEED_RAD_S for x, _ in speed),
-            "worst_event_dt_s_kinds_equal": max(edt, default=(math.nan, None)),
+            "worst_lockup_err_s": worst((abs(c["lockup_dt"]), i) for i, c in rows),
+            "lockup_over_target": sum(not abs(c["lockup_dt"]) <= TARGET_LOCKUP_S
+                                      for _, c in rows),
+            "worst_final_speed_err_rad_s": worst((c["final_speed_err"], i) for i, c in rows),
+            "final_speed_over_target": sum(not c["final_speed_err"] <= TARGET_SPEED_RAD_S
+                                           for _, c in rows),
+            "worst_event_dt_s_kinds_equal": worst((c["max_event_dt"], i) for i, c in rows
+                                                  if c["kinds_equal"]),
             "disagreeing_samples": [i for i, c in rows if c["disagrees"]]}
+        for key in ("lost", "spurious", "lost_stages", "spurious_stages"):
+            xs = [{"i": i, **x, "duration_s": x["end"] - x["start"]}
+                  for i, c in rows for x in c[key]]
+            out[name][key] = xs
+            out[name][f"n_{key}"] = len(xs)
+            out[name][f"n_{key}_at_least_min_duration"] = sum(
+                x["duration_s"] >= RESLIP_MIN_DURATION_S for x in xs)
+            out[name][f"{key}_longest_s"] = max((x["duration_s"] for x in xs), default=None)
     return out
+
+
+def worst(pairs) -> dict:
+    """{"value", "sample"} of the largest finite value of (value, sample) pairs."""
+    v = max(((x, i) for x, i in pairs if math.isfinite(x)), default=(math.nan, None))
+    return {"value": v[0], "sample": v[1]}
 
 
 def progress(recs: list[dict], t0: float) -> str:
@@ -245,23 +304,31 @@ def progress(recs: list[dict], t0: float) -> str:
              f"{len(s['disagreeing_samples'])} disagree"]
     for name in CANDIDATES:
         c = s[name]
-        parts.append(f"| {name}: lost {c['lost_reslips']}, spurious {c['spurious_reslips']}, "
-                     f"clutch seq differ {len(c['clutch_event_sequences_differ'])}, "
-                     f"lock-up {c['worst_lockup_err_s'][0]:.1e} s, "
-                     f"speed {c['worst_final_speed_err_rad_s'][0]:.1e} rad/s")
+        parts.append(f"| {name}: re-slips lost {c['n_lost']}, spurious {c['n_spurious']}; "
+                     f"damper stays lost {c['n_lost_stages']}, spurious "
+                     f"{c['n_spurious_stages']}; lock-up {c['worst_lockup_err_s']['value']:.1e} s, "
+                     f"speed {c['worst_final_speed_err_rad_s']['value']:.1e} rad/s")
     return " ".join(parts)
 
 
 def shown(items: list, most: int = 30) -> str:
     """The first items of a long list, and how many are left out."""
-    head = ", ".join(f"{k} {t:.6f}" if isinstance(k, str) else f"({t:.6f}, {k:.6f})"
-                     for t, k in items[:most])
-    return head + (f", ... ({len(items) - most} more)" if len(items) > most else "")
+    parts = []
+    for x in items[:most]:
+        if isinstance(x, dict):  # an excursion
+            d = x.get("ref_peak_excess_rad_s", x.get("ref_peak_into_stage_rad", math.nan))
+            parts.append(("" if "stage" not in x else f"stage {x['stage']} ")
+                         + f"{x['start']:.6f}-{x['end']:.6f} ({(x['end'] - x['start']) * 1e3:.3f}"
+                         f" ms, reference {d:.1e} {'rad' if 'stage' in x else 'rad/s'} past)")
+        else:
+            parts.append(f"{x[1]} {x[0]:.6f}")
+    return ", ".join(parts) + (f", ... ({len(items) - most} more)" if len(items) > most else "")
 
 
 def report(s: dict, recs: list[dict], most: int = 50) -> None:
+    mind = f"{RESLIP_MIN_DURATION_S * 1e3:g} ms"
     print(f"\n{s['samples']} samples; reference (erk rtol 1e-10): "
-          f"{s['reference_slip_intervals']} slip intervals after lock-up in "
+          f"{s['reference_slip_intervals']} slip intervals after lock-up, "
           f"{s['reference_samples_with_reslips']} samples with re-slips; "
           f"{len(s['reference_failures'])} failures")
     for name in CANDIDATES:
@@ -269,21 +336,22 @@ def report(s: dict, recs: list[dict], most: int = 50) -> None:
         wl, ws, we = (c["worst_lockup_err_s"], c["worst_final_speed_err_rad_s"],
                       c["worst_event_dt_s_kinds_equal"])
         print(f"\n{name}: {c['compared']} compared, {len(c['failures'])} failures")
-        print(f"  event sequences differ (all events): {c['event_sequences_differ']}; "
+        print(f"  event sequences differ (all events): {len(c['event_sequences_differ'])}; "
               f"clutch events (no damper_stage): {len(c['clutch_event_sequences_differ'])}")
         print(f"  re-slip counts (metric) differ: {len(c['reslip_counts_differ'])}")
         print(f"  slip intervals after lock-up: {c['slip_intervals']} (reference "
-              f"{s['reference_slip_intervals']}); lost {c['lost_reslips']} "
-              f"({c['lost_reslips_at_least_min_duration']} >= "
-              f"{RESLIP_MIN_DURATION_S * 1e3:g} ms), spurious {c['spurious_reslips']} "
-              f"({c['spurious_reslips_at_least_min_duration']} >= "
-              f"{RESLIP_MIN_DURATION_S * 1e3:g} ms)")
-        print(f"  worst lock-up error {wl[0]:.2e} s (sample {wl[1]}; target "
+              f"{s['reference_slip_intervals']}); lost {c['n_lost']} "
+              f"({c['n_lost_at_least_min_duration']} >= {mind}, longest "
+              f"{fmt_ms(c['lost_longest_s'])}), spurious {c['n_spurious']} "
+              f"({c['n_spurious_at_least_min_duration']} >= {mind})")
+        print(f"  damper stays: lost {c['n_lost_stages']} (longest "
+              f"{fmt_ms(c['lost_stages_longest_s'])}), spurious {c['n_spurious_stages']}")
+        print(f"  worst lock-up error {wl['value']:.2e} s (sample {wl['sample']}; target "
               f"{TARGET_LOCKUP_S:g} s, {c['lockup_over_target']} over)")
-        print(f"  worst final speed error {ws[0]:.2e} rad/s (sample {ws[1]}; target "
-              f"{TARGET_SPEED_RAD_S:g} rad/s, {c['final_speed_over_target']} over)")
-        print(f"  worst event-time difference where the kinds agree {we[0]:.2e} s "
-              f"(sample {we[1]})")
+        print(f"  worst final speed error {ws['value']:.2e} rad/s (sample {ws['sample']}; "
+              f"target {TARGET_SPEED_RAD_S:g} rad/s, {c['final_speed_over_target']} over)")
+        print(f"  worst event-time difference where the kinds agree {we['value']:.2e} s "
+              f"(sample {we['sample']})")
     by_i = {r["i"]: r for r in recs}
     if len(s["disagreeing_samples"]) > most:
         print(f"\nthe first {most} of {len(s['disagreeing_samples'])} disagreeing samples "
@@ -299,13 +367,19 @@ def report(s: dict, recs: list[dict], most: int = 50) -> None:
         for name in CANDIDATES:
             if name in r:
                 c = r[name]
-                print(f"  {name}: lost [{shown(c['lost'], 5)}], spurious "
-                      f"[{shown(c['spurious'], 5)}], lock-up dt "
-                      f"{c['lockup_dt']:.2e} s, speed err {c['final_speed_err']:.2e} rad/s")
+                print(f"  {name}: lock-up dt {c['lockup_dt']:.2e} s, speed err "
+                      f"{c['final_speed_err']:.2e} rad/s")
+                for key in ("lost", "spurious", "lost_stages", "spurious_stages"):
+                    if c[key]:
+                        print(f"    {key.replace('_', ' ')}: {shown(c[key], 5)}")
         for name, a in r["arbiters"].items():
             print(f"  arbiter {name}: agrees with {a['agrees_with'] or 'none'}"
                   + (f" (failed: {a['failed']})" if a["failed"] else
                      "; " + shown(a["events"])))
+
+
+def fmt_ms(x: float | None) -> str:
+    return "-" if x is None else f"{x * 1e3:.3f} ms"
 
 
 # ---- main ----------------------------------------------------------------------------------------
