@@ -1015,7 +1015,7 @@ def main(argv: list[str] | None = None) -> int:
                 log(f"  {m.label}: {m.note}")
 
     # equal accuracy
-    targets = [("lock-up err [s]", "err_lockup_s", t) for t in (1e-5, 1e-6, 1e-7, 1e-8)] + \
+    targets = [("lock-up err [s]", "err_lockup_s", t) for t in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)] + \
               [("final speed err [rad/s]", "err_speed", t) for t in (1e-1, 1e-2, 1e-3, 1e-4)]
     equal = []
     for qname, key, target in targets:

@@ -250,7 +250,9 @@ def _render_sweep(data: dict) -> str:
 
 
 def benchmark_results() -> str:
-    files = sorted(RESULTS.glob("*.json")) if RESULTS.is_dir() else []
+    # issue 15's target table (benchmarks/targets.py) first, then each script's own figures
+    files = sorted(RESULTS.glob("*.json"), key=lambda f: (f.stem != "targets", f.name)) \
+        if RESULTS.is_dir() else []
     if not files:
         return ("!!! note \"No benchmark results in this build\"\n"
                 "    `benchmarks/results/` is empty (it is not kept in the repository). Run the "
