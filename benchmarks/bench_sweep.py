@@ -1,5 +1,13 @@
-"""Sweep throughput and memory: samples/s on 1 and 2 threads and on a 2-worker LocalCluster,
-and the peak memory of a sweep against its sample count. Writes JSON.
+"""Sweep throughput and memory: the sweep against the batch runners on the same samples, samples/s
+on 1 and 2 threads and on a 2-worker LocalCluster, and the peak memory of a sweep against its
+sample count. Writes JSON (machine, versions, load average).
+
+Sweep against batch (issue 15: the sweep at least 90 % of run_batch, its 2-thread speed-up the
+batch's): on the same samples, interleaved round by round (the order rotating), in one run: the
+in-process ``sweep`` (in memory; its chunks take the fast path, run_batch_overrides), ``run_batch``
+on prebuilt parameter objects (the batch's time only), ``run_batch`` with the objects' construction
+counted (``apply_values`` per sample, as the object path builds them) and ``run_batch_overrides``
+on the arrays, on 1 and 2 threads; the ratios are medians of the per-round ratios.
 
 Every sample is the paper's engagement (lining B, paper-7hz, 0-5 s, output at 1 kHz, rtol
 1e-6) with a 2 % tolerance scatter on the clamp load and the release time, run through
@@ -12,7 +20,10 @@ Memory: each sweep size runs in a fresh subprocess that reports its peak residen
 grow with the sample count.
 
     python3 benchmarks/bench_sweep.py [--quick] [--out benchmarks/results/sweep.json]
+        [--compare-n 2000] [--rounds 5] [--compare-only]
         [--throughput-n 400] [--repeat 3] [--memory-n 1000 10000]
+
+A benchmark, never a test: nothing here asserts a time.
 """
 
 from __future__ import annotations
@@ -27,12 +38,14 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import clutchjudder as cj
-from clutchjudder.batch import run_batch
-from clutchjudder.sweep import Normal, SweepSpec, sweep
+from clutchjudder import _core
+from clutchjudder.batch import run_batch, run_batch_overrides
+from clutchjudder.sweep import Normal, SweepSpec, apply_values, default_chunk_size, sweep
 
 
 def paper_spec(n: int, seed: int = 1) -> SweepSpec:
@@ -41,7 +54,7 @@ def paper_spec(n: int, seed: int = 1) -> SweepSpec:
                      n=n, seed=seed, base=cj.paper_parameters("B"), name="bench")
 
 
-def run_sweep(spec: SweepSpec, **kw) -> tuple[float, object]:
+def run_sweep(spec: SweepSpec, **kw) -> tuple[float, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         tic = time.perf_counter()
         res = sweep(spec, out=Path(tmp) / "s", progress=False, **kw)
@@ -51,7 +64,7 @@ def run_sweep(spec: SweepSpec, **kw) -> tuple[float, object]:
     return wall, {"status": counts, "mean_steps": steps}
 
 
-def best_of(repeat: int, fn) -> tuple[float, float, object]:
+def best_of(repeat: int, fn) -> tuple[float, float, Any]:
     """(best, median) wall time [s] of ``fn`` over ``repeat`` calls, and its last result."""
     walls, out = [], None
     for _ in range(repeat):
@@ -59,6 +72,90 @@ def best_of(repeat: int, fn) -> tuple[float, float, object]:
         out = fn()
         walls.append(time.perf_counter() - tic)
     return min(walls), statistics.median(walls), out
+
+
+def _timed(fn) -> tuple[float, Any]:
+    tic = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - tic, out
+
+
+def compare(n: int, rounds: int) -> dict:
+    """The sweep against run_batch and run_batch_overrides on the same samples, interleaved."""
+    spec = paper_spec(n)
+    base = spec.base
+    assert isinstance(base, cj.ClutchParameters)
+    values = spec.sample()
+    prebuilt = [apply_values(base, {k: v[i] for k, v in values.items()}) for i in range(n)]
+
+    def sweep_run(threads: int) -> dict:
+        wall, res = _timed(lambda: sweep(spec, threads=threads, progress=False))
+        counts = res.status_counts()
+        assert counts.get("ok", 0) == n, counts
+        return {"total_s": wall}
+
+    def batch_prebuilt(threads: int) -> dict:
+        wall, r = _timed(lambda: run_batch(prebuilt, threads=threads))
+        assert r.ok.all()
+        return {"total_s": wall}
+
+    def batch_built(threads: int) -> dict:
+        t0 = time.perf_counter()
+        params = [apply_values(base, {k: v[i] for k, v in values.items()}) for i in range(n)]
+        t1 = time.perf_counter()
+        r = run_batch(params, threads=threads)
+        t2 = time.perf_counter()
+        assert r.ok.all()
+        return {"total_s": t2 - t0, "construction_s": t1 - t0, "batch_s": t2 - t1}
+
+    def overrides(threads: int) -> dict:
+        wall, r = _timed(lambda: run_batch_overrides(base, values, threads=threads))
+        assert r.ok.all()
+        return {"total_s": wall}
+
+    methods = {"sweep": sweep_run, "run_batch_prebuilt": batch_prebuilt,
+               "run_batch_with_construction": batch_built, "run_batch_overrides": overrides}
+    # warm-up: imports, per-thread workspaces, scipy's ppf
+    sweep(paper_spec(8, seed=99), threads=2, progress=False)
+    run_batch(prebuilt[:8], threads=2)
+    run_batch_overrides(base, {k: v[:8] for k, v in values.items()}, threads=2)
+    runs: dict[str, list[dict]] = {f"{m}_{t}t": [] for m in methods for t in (1, 2)}
+    names = list(methods)
+    for rnd in range(rounds):
+        for threads in (1, 2):
+            first = (rnd + threads) % len(names)
+            for name in names[first:] + names[:first]:  # each method first in turn
+                runs[f"{name}_{threads}t"].append(methods[name](threads))
+        # what the sweep does per sample in Python besides the batch: draw the samples
+        runs.setdefault("sampling", []).append({"total_s": _timed(spec.sample)[0]})
+        print(f"  round {rnd + 1}/{rounds} done (load {os.getloadavg()[0]:.2f})")
+    sampling = runs.pop("sampling")
+    rate = {k: [n / r["total_s"] for r in v] for k, v in runs.items()}
+    results: dict = {"sampling_us_per_sample_median": statistics.median(
+        r["total_s"] / n * 1e6 for r in sampling)}
+    for k, v in runs.items():
+        results[k] = {"samples_per_s_median": statistics.median(rate[k]),
+                      "samples_per_s_best": max(rate[k]), "rounds": v}
+        if "construction_s" in v[0]:
+            results[k]["construction_us_per_sample_median"] = statistics.median(
+                r["construction_s"] / n * 1e6 for r in v)
+
+    def ratio(a: str, b: str) -> float:
+        """Median over the rounds of rate(a) / rate(b) (the same round: the same load)."""
+        return statistics.median(x / y for x, y in zip(rate[a], rate[b], strict=True))
+
+    ratios = {}
+    for t in (1, 2):
+        ratios[f"sweep_over_run_batch_overrides_{t}t"] = ratio(f"sweep_{t}t", f"run_batch_overrides_{t}t")
+        ratios[f"sweep_over_run_batch_prebuilt_{t}t"] = ratio(f"sweep_{t}t", f"run_batch_prebuilt_{t}t")
+        ratios[f"sweep_over_run_batch_with_construction_{t}t"] = ratio(
+            f"sweep_{t}t", f"run_batch_with_construction_{t}t")
+    speedups = {f"{m}_2t_over_1t": ratio(f"{m}_2t", f"{m}_1t") for m in methods}
+    return {"n": n, "rounds": rounds, "chunk_size": default_chunk_size(n),
+            "note": "sweep in memory (out=None), default chunk size; ratios and speed-ups are "
+                    "medians of per-round ratios; sampling: spec.sample alone (the sweep draws "
+                    "each chunk on the main thread while the previous one runs)",
+            "results": results, "ratios": ratios, "two_thread_speedups": speedups}
 
 
 def throughput(n: int, repeat: int) -> dict:
@@ -138,16 +235,43 @@ def main() -> None:
     ap.add_argument("--throughput-n", type=int, help="samples per throughput run (400)")
     ap.add_argument("--repeat", type=int, default=3, help="throughput runs, best kept (3)")
     ap.add_argument("--memory-n", type=int, nargs="+", help="sweep sizes for memory (1000 10000)")
+    ap.add_argument("--compare-n", type=int, help="samples of the sweep-against-batch rounds (2000)")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of that comparison (5)")
+    ap.add_argument("--compare-only", action="store_true",
+                    help="only the sweep against the batch runners (no Parquet, Dask or memory runs)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "sweep.json"))
     args = ap.parse_args()
     n_tp = args.throughput_n or (100 if args.quick else 400)
+    n_cmp = args.compare_n or (400 if args.quick else 2000)
     sizes = args.memory_n or ([300, 3000] if args.quick else [1000, 10000])
 
     info = {"python": sys.version.split()[0], "platform": platform.platform(),
-            "cpus": os.cpu_count(), "numpy": np.__version__, "clutchjudder": cj.__version__,
+            "processor": platform.processor(), "cpus": os.cpu_count(), "numpy": np.__version__,
+            "clutchjudder": cj.__version__, "sundials": _core.SUNDIALS_VERSION,
+            "load_average": os.getloadavg(),
             "case": "paper lining B, paper-7hz, 0-5 s, 1 kHz output, rtol 1e-6, atol 1e-8; "
                     "clamp load N(6000, 120) N, release time N(5.0, 0.1) s"}
     print(f"sweep benchmark: {info['case']}")
+    print(f"sweep against the batch runners, {n_cmp} samples, {args.rounds} interleaved rounds:")
+    cmp = compare(n_cmp, args.rounds)
+    print(f"  drawing the samples (spec.sample, per-sample seeding): "
+          f"{cmp['results']['sampling_us_per_sample_median']:.0f} us/sample")
+    for k, v in cmp["results"].items():
+        if not isinstance(v, dict):
+            continue
+        extra = f"  (construction {v['construction_us_per_sample_median']:.0f} us/sample)" \
+            if "construction_us_per_sample_median" in v else ""
+        print(f"  {k:34s} median {v['samples_per_s_median']:7.0f}/s  best "
+              f"{v['samples_per_s_best']:7.0f}/s{extra}")
+    for k, v in {**cmp["ratios"], **cmp["two_thread_speedups"]}.items():
+        print(f"  {k:48s} {v:.3f}")
+    if args.compare_only:
+        info["load_average_end"] = os.getloadavg()
+        out: dict[str, Any] = {"machine": info, "sweep_against_batch": cmp}
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+        print(f"wrote {args.out}")
+        return
     print(f"throughput, {n_tp} samples per run, best of {args.repeat}:")
     tp = throughput(n_tp, args.repeat)
     runs = tp["runs"]
@@ -160,7 +284,8 @@ def main() -> None:
     mem = memory(sizes)
     flat = mem[-1]["peak_rss_MiB"] / mem[0]["peak_rss_MiB"]
     print(f"  peak RSS ratio {mem[-1]['n']} vs {mem[0]['n']} samples: {flat:.3f}")
-    out = {"machine": info, "throughput": tp, "memory": mem,
+    info["load_average_end"] = os.getloadavg()
+    out = {"machine": info, "sweep_against_batch": cmp, "throughput": tp, "memory": mem,
            "memory_peak_ratio": flat,
            "memory_note": "peak RSS of the whole process, Parquet output folder; the in-memory "
                           "table (out=None) grows with n by design"}
