@@ -20,12 +20,15 @@ extra or missing event does not shift the pairing of the rest); the lock-up time
 the largest final speed difference (7 speeds at t_end); failures.
 
 A lost re-slip is a slip interval of the reference that no slip interval of the candidate
-overlaps in time (closed intervals, no slack); a spurious one, the other way round. A sample
-disagrees when its clutch events differ, a re-slip is lost or spurious, the re-slip counts
-differ, one run fails, or the lock-up or final speeds miss the engineering-accuracy targets
-(1e-4 s, 0.1 rad/s). Each disagreeing sample is solved again by two more references
-(Verner at rtol 1e-12, atol 1e-14; BDF at rtol 1e-11, atol 1e-13) to tell a wrong candidate
-from an event the first reference itself does not resolve.
+overlaps in time (closed intervals, no slack); a spurious one, the other way round. The
+stays in one damper stage (Eq. 5; between two "damper_stage" events) are matched the same
+way, stage by stage. A sample disagrees when its clutch events differ, a re-slip or damper
+stay is lost or spurious, the re-slip counts differ, one run fails, or the lock-up or final
+speeds miss the engineering-accuracy targets (1e-4 s, 0.1 rad/s). Each disagreeing sample is
+solved again by two more references (Verner at rtol 1e-12, atol 1e-14; BDF at rtol 1e-11,
+atol 1e-13) to tell a wrong candidate from an event the first reference itself does not
+resolve, and once more by the reference at 100 kHz output for how far past the switch each
+lost or spurious excursion goes (a graze is one the solvers' errors can decide).
 
     python3 benchmarks/bench_events.py [--samples 10000] [--seed 20010301] [--processes 2]
                                        [--out benchmarks/results/events.json]
