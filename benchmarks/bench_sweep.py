@@ -125,7 +125,11 @@ def compare(n: int, rounds: int) -> dict:
         for threads in (1, 2):
             first = (rnd + threads) % len(names)
             for name in names[first:] + names[:first]:  # each method first in turn
-                runs[f"{name}_{threads}t"].append(methods[name](threads))
+                cpu = time.process_time()
+                rec = methods[name](threads)
+                # the process's CPU time: its work, which the other jobs' load hardly changes
+                rec["cpu_s"] = time.process_time() - cpu
+                runs[f"{name}_{threads}t"].append(rec)
         # what the sweep does per sample in Python besides the batch: draw the samples
         runs.setdefault("sampling", []).append({"total_s": _timed(spec.sample)[0]})
         print(f"  round {rnd + 1}/{rounds} done (load {os.getloadavg()[0]:.2f})")
@@ -135,7 +139,9 @@ def compare(n: int, rounds: int) -> dict:
         r["total_s"] / n * 1e6 for r in sampling)}
     for k, v in runs.items():
         results[k] = {"samples_per_s_median": statistics.median(rate[k]),
-                      "samples_per_s_best": max(rate[k]), "rounds": v}
+                      "samples_per_s_best": max(rate[k]),
+                      "cpu_us_per_sample_median": statistics.median(r["cpu_s"] / n * 1e6 for r in v),
+                      "rounds": v}
         if "construction_s" in v[0]:
             results[k]["construction_us_per_sample_median"] = statistics.median(
                 r["construction_s"] / n * 1e6 for r in v)
@@ -150,6 +156,11 @@ def compare(n: int, rounds: int) -> dict:
         ratios[f"sweep_over_run_batch_prebuilt_{t}t"] = ratio(f"sweep_{t}t", f"run_batch_prebuilt_{t}t")
         ratios[f"sweep_over_run_batch_with_construction_{t}t"] = ratio(
             f"sweep_{t}t", f"run_batch_with_construction_{t}t")
+    for t in (1, 2):
+        # the batch's share of the sweep's CPU work (1 = the sweep adds no work of its own)
+        ratios[f"cpu_run_batch_overrides_over_sweep_{t}t"] = statistics.median(
+            a["cpu_s"] / b["cpu_s"] for a, b in zip(runs[f"run_batch_overrides_{t}t"],
+                                                    runs[f"sweep_{t}t"], strict=True))
     speedups = {f"{m}_2t_over_1t": ratio(f"{m}_2t", f"{m}_1t") for m in methods}
     return {"n": n, "rounds": rounds, "chunk_size": default_chunk_size(n),
             "note": "sweep in memory (out=None), default chunk size; ratios and speed-ups are "
@@ -262,7 +273,8 @@ def main() -> None:
         extra = f"  (construction {v['construction_us_per_sample_median']:.0f} us/sample)" \
             if "construction_us_per_sample_median" in v else ""
         print(f"  {k:34s} median {v['samples_per_s_median']:7.0f}/s  best "
-              f"{v['samples_per_s_best']:7.0f}/s{extra}")
+              f"{v['samples_per_s_best']:7.0f}/s  CPU {v['cpu_us_per_sample_median']:6.0f} "
+              f"us/sample{extra}")
     for k, v in {**cmp["ratios"], **cmp["two_thread_speedups"]}.items():
         print(f"  {k:48s} {v:.3f}")
     if args.compare_only:

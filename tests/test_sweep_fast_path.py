@@ -215,6 +215,16 @@ def test_the_vectorised_mu_check_refuses_what_clutch_parameters_refuses():
             "lining.coefficients[3]": rng.uniform(0.0, 0.2, n),
             "initial.flywheel_speed": rng.uniform(60.0, 140.0, n),
             "initial.driven_speed": rng.uniform(-10.0, 10.0, n)}
+    # and the last 40 on the boundary itself: the constant c4 that makes mu's smallest grid
+    # value exactly 0 (valid), or one ulp less (invalid), so that a grid or a sum a rounding
+    # away from the parameters' own would give another verdict
+    c = base.lining.coefficients
+    for i in range(n - 40, n):
+        slip = abs(cols["initial.flywheel_speed"][i] - cols["initial.driven_speed"][i])
+        top = base.clutch.mean_radius * max(slip, base.clutch.karnopp_band) * 1.05
+        rest = np.polyval((cols["lining.coefficients[0]"][i], c[1], c[2], 0.0),
+                          np.linspace(0.0, top, 2001))
+        cols["lining.coefficients[3]"][i] = -rest.min() if i % 2 else np.nextafter(-rest.min(), -1.0)
     got = _fast._suspects(base, cols, n)
     want = np.zeros(n, dtype=bool)
     for i in range(n):
@@ -227,6 +237,7 @@ def test_the_vectorised_mu_check_refuses_what_clutch_parameters_refuses():
         except ParameterError:
             want[i] = True
     assert 20 < want.sum() < n - 20  # both verdicts are tried
+    assert want[n - 40::2].all() and not want[n - 39::2].any()  # the boundary, both ways
     assert np.array_equal(got, want)
 
 

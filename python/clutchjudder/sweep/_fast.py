@@ -25,8 +25,8 @@ from ..parameters import ClutchParameters
 
 # ClutchParameters._check_friction_positive's grid: 2001 points from 0 to the slip range's top
 _MU_GRID_POINTS = 2001
-# samples per block of the mu check: the (block, 2001) grid stays about 8 MB
-_MU_BLOCK = 512
+# samples per block of the mu check: the (block, 2001) grid stays about 0.5 MB, in cache
+_MU_BLOCK = 32
 
 
 @dataclass(frozen=True)
@@ -144,7 +144,8 @@ def _negative_mu(base: ClutchParameters, cols: dict[str, np.ndarray], n: int,
                 v[tiny] = steps / (_MU_GRID_POINTS - 1) * t[tiny]
             v[:, -1:] = t  # ... and the end point exactly
             mu = np.zeros_like(v)
-            for c in coeffs:  # np.polyval: y = y * x + p, from the highest power
-                mu = mu * v + c[b:b + _MU_BLOCK, None]
+            for c in coeffs:  # np.polyval: y = y * x + p, from the highest power (in place)
+                mu *= v
+                mu += c[b:b + _MU_BLOCK, None]
             out[b:b + _MU_BLOCK] = ~(mu >= 0).all(axis=1)
     return out
