@@ -169,6 +169,9 @@ struct ExponentialSystem {
     u->shifted(g);
   }
   void root_sides(int* side) const { dl::root_sides(*u->d, u->mode, side); }
+  // No rates for the general driveline's switching functions yet: they are sampled at the
+  // quarter points only (exponential_phase.hpp, turning_excursion).
+  bool root_gradient(int, Offset&) const { return false; }
   void power(double t, const double* y, double* p) const {
     std::array<double, kMaxStates> dy;
     dl::rhs(*u->d, u->mode, u->cons, t, y, dy.data(), p);

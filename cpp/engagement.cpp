@@ -372,6 +372,24 @@ struct ExponentialSystem {
     u->shifted(g);
   }
   void root_sides(int* side) const { clutchjudder::root_sides(*u->model, u->mode, side); }
+  // The affine switching functions (model.hpp, roots_at_load): the slip w = y0 - y1 against
+  // the band (Karnopp) or zero (exact stick-slip, slipping), and the damper twist y9 against
+  // each break. The torque cap, mu and the stuck disc's capacity are not affine: sampled.
+  bool root_gradient(int r, State& grad) const {
+    const ModelData& m = *u->model;
+    grad.setZero();
+    if (r == 0 || r == 1) {
+      if (m.exact_stick_slip && (u->mode.friction == Stuck || r == 1)) return false;
+      grad[0] = 1.0;
+      grad[1] = -1.0;
+      return true;
+    }
+    if (r >= kFixedRoots) {
+      grad[9] = 1.0;
+      return true;
+    }
+    return false;
+  }
   void power(double t, const double* y, double* p) const {
     const ModelData& m = *u->model;
     dissipated_power(m, y, friction_at(m, u->mode, y, load(t), shaft_torques(m, u->mode, y)).torque, p);

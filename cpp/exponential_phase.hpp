@@ -16,7 +16,10 @@
 // is carried exactly.
 //
 // What still needs a step length: switching functions are checked at every quarter step
-// (h <= kStepPhase / omega_fast: a radian of the fastest mode per quarter), and the dissipated
+// (h <= kStepPhase / omega_fast: a radian of the fastest mode per quarter); an affine one
+// (slip, damper twist) also by its rate, so that a surface reached and left again between two
+// checks (a re-slip of 0.1 ms, a damper stage of 0.03 ms) is found where the function turns
+// (turning_excursion), and the dissipated
 // energies are integrated by Boole's rule on the quarter points (error ~ 8/945 (2 omega h /
 // 4)^6 of the oscillating part of the power, bounded in time; the fast transient of a stiff
 // band just entered is not resolved: 3e-8 of the clutch energy in the paper's engagement).
@@ -39,6 +42,8 @@ namespace clutchjudder {
 //         void roots(double t, const double* y, double* g)     the switching functions
 //         void root_sides(int* side)       the side of each that the mode stands for (+1, -1, 0)
 //         void power(double t, const double* y, double* p)     the NQ integrands q' = p(t, y)
+//         bool root_gradient(int r, Offset& grad)  g_r = grad^T y + const in this phase (true),
+//                                                  or not affine in y (false: only sampled)
 //         void invariant(Offset& c)                             c with c^T y conserved (or 0)
 // and, with NU = 5 (forced: y' = A y + b + d m(t, w), w = e^T y, m scalar):
 //         void forcing_direction(Offset& d), void forcing_argument(Offset& e)
@@ -134,6 +139,8 @@ class ExponentialPhase {
       std::array<int, MaxRoots> side{};
       sys_.root_sides(side.data());
       side_with_mode(side.data(), n_roots_, g_.data());
+      prepare_rates();
+      rates_at(z_, rate_);
     }
     sys_.power(t_, y_.data(), p_.data());
     return 0;
@@ -194,6 +201,7 @@ class ExponentialPhase {
           continue;
         }
         worst = std::max(worst, err);
+        rates_at(zq[0], rate_);  // the step's own quartic at its start
       }
       // Quarter points from the step's start (z1 = E/4 z0, z2 = E/2 z0, z3 = E/4 z2, z4 = E z0):
       // the solution is carried by one product per step, so the rounding of the propagator, the
@@ -217,9 +225,19 @@ class ExponentialPhase {
           sys_.roots(tq[i], y_.data(), g_new.data());
           ++counters_.root_evals;
           if (any_crossed(g_, g_new)) {
-            locate_root(*lad, i, zq, tq, pq, g_new);
+            locate_root(*lad, i, zq, tq, pq, tq[i], zq[i], g_new);
             t_ret = t_;
             return RkRootFound;
+          }
+          if (n_rate_rows_ > 0) {
+            std::array<double, MaxRoots> rate_new{};
+            rates_at(zq[i], rate_new);
+            g_quarter_end_ = g_new;
+            if (turning_excursion(*lad, i, zq, tq, pq, rate_new)) {
+              t_ret = t_;
+              return RkRootFound;
+            }
+            rate_ = rate_new;
           }
           g_ = g_new;
         }
@@ -261,6 +279,9 @@ class ExponentialPhase {
   // engagements lost a re-slip of under a millisecond (test_switch_checks_catch_a_short_reslip).
   static constexpr double kStepPhase = 4.0;
   static constexpr double kTaylorNorm = 0.5;  // ||G h / 2^s||_1 at which the series is taken
+  // may_touch: how close to its surface (a share of the dip's depth) the cubic through an
+  // affine switching function's values and rates must come for the turning point to be found.
+  static constexpr double kExcursionMargin = 0.25;
 
   // exp(G h / 2^j) for j = 0 .. s (levels[2]: the quarter step).
   struct Ladder {
@@ -451,17 +472,20 @@ class ExponentialPhase {
   // A switching function changed sign on quarter step i (from tq[i-1] to tq[i]). Bisect with
   // the ladder's finer propagators, then Illinois on the exact solution, and leave the state
   // at the first point past the earliest root.
+  // The bracket's end is the quarter point tq[i], or (turning_excursion) a point inside the
+  // quarter past the root: the ladder's steps that would reach beyond it are skipped.
   void locate_root(const Ladder& lad, int i, const std::array<Vec, 5>& zq,
                    const std::array<double, 5>& tq, const std::array<Quad, 5>& pq,
-                   const std::array<double, MaxRoots>& g_hi_in) {
+                   double t_end, const Vec& z_end, const std::array<double, MaxRoots>& g_hi_in) {
     const double h = 4.0 * (tq[1] - tq[0]);
-    double t_lo = tq[i - 1], t_hi = tq[i];
-    Vec z_lo = zq[i - 1], z_hi = zq[i];
+    double t_lo = tq[i - 1], t_hi = t_end;
+    Vec z_lo = zq[i - 1], z_hi = z_end;
     std::array<double, MaxRoots> g_lo = g_, g_hi = g_hi_in, g_mid{};
     Offset y;
     for (int level = 3; level <= lad.s; ++level) {
-      const Vec z_mid = lad.levels[level].lazyProduct(z_lo);
       const double t_mid = t_lo + std::ldexp(h, -level);
+      if (!(t_mid < t_hi)) continue;
+      const Vec z_mid = lad.levels[level].lazyProduct(z_lo);
       physical(z_mid, y);
       sys_.roots(t_mid, y.data(), g_mid.data());
       ++counters_.root_evals;
@@ -510,6 +534,91 @@ class ExponentialPhase {
     p_ = p_root;
   }
 
+  // The rates of the affine switching functions: g_r' = grad_r^T y' = grad_r^T S (G z)_head,
+  // one row of G per distinct gradient (the paper's: the slip and the damper twist).
+  void prepare_rates() {
+    n_rate_rows_ = 0;
+    Offset grad;
+    for (int r = 0; r < n_roots_; ++r) {
+      rate_index_[r] = -1;
+      if (!sys_.root_gradient(r, grad) || grad.isZero()) continue;
+      const Vec row = G_.template topRows<N>().transpose() * grad.cwiseProduct(scale_.template head<N>());
+      int k = 0;
+      while (k < n_rate_rows_ && rate_rows_[k] != row) ++k;
+      if (k == n_rate_rows_) rate_rows_[n_rate_rows_++] = row;
+      rate_index_[r] = k;
+    }
+  }
+  void rates_at(const Vec& z, std::array<double, MaxRoots>& rate) const {
+    for (int k = 0; k < n_rate_rows_; ++k) rate[k] = rate_rows_[k].dot(z);
+  }
+
+  // Might affine g_r, on the same side at both ends of a quarter, have touched its surface in
+  // between? Only if it turns there (moving toward the surface at the first point, away at the
+  // second). The cubic through the values and rates tells how close it comes; unless it stays
+  // farther than kExcursionMargin of the dip's depth from the surface, the turning point is
+  // found on the exact solution. (The cubic's error for the fastest mode at a radian a quarter
+  // is 1/384 of its amplitude: under 1/40 of such a dip, 10x inside the margin.)
+  static bool may_touch(double ga, double gb, double da, double db, double s) {
+    const double side = ga > 0.0 ? 1.0 : -1.0;
+    if (!(side * da < 0.0 && side * db > 0.0)) return false;
+    double closest = std::min(side * ga, side * gb);
+    for (int j = 1; j < 16; ++j) {
+      const double x = j / 16.0, x1 = 1.0 - x;
+      const double cubic = (1.0 + 2.0 * x) * x1 * x1 * ga + x * x1 * x1 * s * da +
+                           x * x * (3.0 - 2.0 * x) * gb - x * x * x1 * s * db;
+      closest = std::min(closest, side * cubic);
+    }
+    const double depth = std::max(side * ga, side * gb) - closest;
+    return closest <= kExcursionMargin * depth;
+  }
+
+  // Between quarter points tq[i-1] and tq[i] no switching function changed sign. For an affine
+  // one that may have touched its surface (may_touch), find where it turns (its rate's sign
+  // change, by the ladder's propagators, then Illinois on the exact solution) and look at every
+  // function there: if one has crossed, the earliest root before that point is located as at a
+  // sign change (and true is returned); else the quarter stands.
+  bool turning_excursion(const Ladder& lad, int i, const std::array<Vec, 5>& zq,
+                         const std::array<double, 5>& tq, const std::array<Quad, 5>& pq,
+                         const std::array<double, MaxRoots>& rate_hi) {
+    // g_ holds the values at tq[i-1]; the caller has those at tq[i] in g_new (read below).
+    const double s = tq[i] - tq[i - 1];
+    for (int r = 0; r < n_roots_; ++r) {
+      const int k = rate_index_[r];
+      if (k < 0 || !may_touch(g_[r], g_quarter_end_[r], rate_[k], rate_hi[k], s)) continue;
+      ++counters_.root_evals;
+      const double h = 4.0 * (tq[1] - tq[0]);
+      double t_lo = tq[i - 1], t_hi = tq[i], d_lo = rate_[k], d_hi = rate_hi[k];
+      Vec z_lo = zq[i - 1];
+      for (int level = 3; level <= lad.s; ++level) {
+        const Vec z_mid = lad.levels[level].lazyProduct(z_lo);
+        const double t_mid = t_lo + std::ldexp(h, -level), d_mid = rate_rows_[k].dot(z_mid);
+        if ((d_mid < 0.0) == (d_lo < 0.0) && d_mid != 0.0) {
+          t_lo = t_mid; z_lo = z_mid; d_lo = d_mid;
+        } else {
+          t_hi = t_mid; d_hi = d_mid;
+        }
+      }
+      const double t_tol = 100.0 * std::numeric_limits<double>::epsilon() * (std::fabs(t_hi) + h);
+      const Vec z_base = z_lo;
+      const double t_base = t_lo;
+      const double t_turn = bracket_root(t_lo, t_hi, d_lo, d_hi, t_tol, [&](double t) {
+        return rate_rows_[k].dot(taylor_apply(t - t_base, z_base));
+      });
+      const Vec z_turn = taylor_apply(t_turn - t_base, z_base);
+      Offset y;
+      physical(z_turn, y);
+      std::array<double, MaxRoots> g_turn{};
+      sys_.roots(t_turn, y.data(), g_turn.data());
+      ++counters_.root_evals;
+      if (any_crossed(g_, g_turn)) {
+        locate_root(lad, i, zq, tq, pq, t_turn, z_turn, g_turn);
+        return true;
+      }
+    }
+    return false;
+  }
+
   // d/dt of the integrands along the solution at (t, z), by a central difference along y'
   // (exact for the quadratic integrands of a linear phase; O(eps^2) with a forced friction).
   Quad power_rate(double t, const Vec& z, double h) const {
@@ -541,7 +650,14 @@ class ExponentialPhase {
   Quad q_ = Quad::Zero(), p_ = Quad::Zero();
   double t_ = 0.0;
   std::array<double, MaxRoots> g_{};
+  std::array<double, MaxRoots> g_quarter_end_{};  // the values at the quarter's end (turning_excursion)
   std::array<int, MaxRoots> root_dir_{};
+  // The affine switching functions' rates (prepare_rates): distinct rows, each function's row
+  // (-1: not affine, sampled only), and the rates at the last point looked at.
+  std::array<Vec, MaxRoots> rate_rows_;
+  std::array<int, MaxRoots> rate_index_{};
+  std::array<double, MaxRoots> rate_{};
+  int n_rate_rows_ = 0;
   std::array<Ladder, 3> ladders_;  // the uniform step between rows, and the partial ones
   std::size_t next_ladder_ = 0;
   RkCounters counters_;

@@ -282,3 +282,60 @@ def test_switch_checks_catch_a_short_reslip():
     relock = [e.t for e in r.events if e.kind == "lock_up"][-1]
     assert 4.99 < slip < relock < 5.0 and relock - slip < 1e-3
     np.testing.assert_allclose([e.t for e in r.events], [e.t for e in ref.events], atol=1e-9)
+
+
+# Three of benchmarks/run.py's randomised engagements (make_samples, samples 5192, 9783, 7512)
+# where a surface was reached and left again between two of the exponential integrator's
+# quarter-step checks (0.35 ms apart): a re-slip of 0.10 ms (at 1 kHz and 250 Hz output), one of
+# 0.23 ms (1 kHz), a damper stage of 0.19 ms. Sampled signs alone lost all three (10^4 samples:
+# 3 re-slips and 18 damper stages lost at 1 kHz, benchmarks/bench_events.py); the slip and the
+# twist are affine in the state, so their rates are known at each check too, and a turning
+# point between two checks is now located on the exact solution (exponential_phase.hpp).
+_SHORT_EXCURSIONS = {
+    "reslip 0.10 ms": ({
+        "clutch.max_clamp_load": 6338.402220829066, "engine.torque_cap": 189.6462827299707,
+        "initial.flywheel_speed": 103.58473467467708, "inertias.vehicle": 0.5719333627322035,
+        "compliances.propeller_shaft.stiffness": 153.28697658180533,
+        "compliances.half_shafts.stiffness": 875.0746127990342,
+        "compliances.tyres.stiffness": 2916.7670964583017,
+        "damper.stiffness_drive_2": 999.4126177543418, "damper.stiffness_coast_2": 798.3056114242333,
+        "damper.stiffness_drive_1": 105.03677795341463, "damper.stiffness_coast_1": 105.03677795341463},
+        (-0.00010445757952978132, 0.0035204347855502345, -0.021715607135905618, 0.4143310832046202),
+        "slip", (4.9661, 4.9663)),
+    "reslip 0.23 ms": ({
+        "clutch.max_clamp_load": 5255.000318805485, "engine.torque_cap": 195.11632407913996,
+        "initial.flywheel_speed": 98.13120065339197, "inertias.vehicle": 0.6162090616603895,
+        "compliances.propeller_shaft.stiffness": 184.81144449847582,
+        "compliances.half_shafts.stiffness": 1203.7547956168783,
+        "compliances.tyres.stiffness": 2470.852312824778,
+        "damper.stiffness_drive_2": 1249.3912437007361, "damper.stiffness_coast_2": 734.9962264602606,
+        "damper.stiffness_drive_1": 92.31298034727655, "damper.stiffness_coast_1": 92.31298034727655},
+        (-9.731840861852962e-05, 0.0034960307748243265, -0.023304199223160967, 0.4104853632669517),
+        "slip", (4.9964, 4.9968)),
+    "damper stage 0.19 ms": ({
+        "clutch.max_clamp_load": 5333.240908116772, "engine.torque_cap": 183.5983709798662,
+        "initial.flywheel_speed": 111.54270459201761, "inertias.vehicle": 0.7222231867373771,
+        "compliances.propeller_shaft.stiffness": 162.2509062752185,
+        "compliances.half_shafts.stiffness": 1180.249491453186,
+        "compliances.tyres.stiffness": 2948.7239245218934,
+        "damper.stiffness_drive_2": 1102.620743246823, "damper.stiffness_coast_2": 1024.6450425623577,
+        "damper.stiffness_drive_1": 118.43365302960214, "damper.stiffness_coast_1": 118.43365302960214},
+        (-0.00010163436723937534, 0.003387766256366672, -0.022390441934129257, 0.4157151596692503),
+        "damper_stage", (4.9917, 4.9920)),
+}
+
+
+@pytest.mark.parametrize("rate", [1000.0, 250.0])
+@pytest.mark.parametrize("case", sorted(_SHORT_EXCURSIONS))
+def test_a_surface_touched_between_checks_is_found(case, rate):
+    values, coeffs, kind, (t_lo, t_hi) = _SHORT_EXCURSIONS[case]
+    p = cj.paper_parameters("B").replace(**values, **{
+        "lining": cj.FrictionMaterial(name="B randomised", coefficients=coeffs, source="benchmark"),
+        "solver.output_rate_hz": rate})
+    ref = cj.simulate(p.replace(**{"solver.method": "erk", "solver.rtol": 1e-10, "solver.atol": 1e-12}))
+    r = cj.simulate(p)
+    # the reference has the excursion where the benchmark found it: its two switches in the window
+    assert [e.kind for e in ref.events if t_lo < e.t < t_hi].count(kind) >= 1
+    assert [e.kind for e in r.events] == [e.kind for e in ref.events]
+    np.testing.assert_allclose([e.t for e in r.events], [e.t for e in ref.events], atol=1e-8)
+    assert np.abs(r.data[-1, 1:8] - ref.data[-1, 1:8]).max() <= 1e-5
