@@ -268,6 +268,7 @@ def test_failing_samples_are_recorded_and_the_rest_complete():
 
 def test_an_exception_in_the_batch_runner_loses_only_its_sample(monkeypatch):
     import clutchjudder.batch as batch
+    from clutchjudder.sweep import _fast
 
     real = batch.run_batch
 
@@ -276,7 +277,14 @@ def test_an_exception_in_the_batch_runner_loses_only_its_sample(monkeypatch):
             raise RuntimeError("boom")
         return real(params, threads=threads)
 
+    def flaky_overrides(base, overrides, threads=None):
+        # the fast path's runner raises too: its chunk takes the object path (run_batch)
+        if (overrides["clutch.max_clamp_load"] > 6200.0).any():
+            raise RuntimeError("boom")
+        return batch.run_batch_overrides(base, overrides, threads=threads)
+
     monkeypatch.setattr(batch, "run_batch", flaky)
+    monkeypatch.setattr(_fast, "run_batch_overrides", flaky_overrides)
     spec = SweepSpec({"clutch.max_clamp_load": Uniform(5000.0, 6500.0)}, n=20, seed=1, base=BASE)
     df = sweep(spec, threads=2, chunk_size=10).to_pandas()
     bad = df["clutch.max_clamp_load"] > 6200.0

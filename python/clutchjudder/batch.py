@@ -314,9 +314,10 @@ def run_batch_overrides(base: ClutchParameters, overrides: dict[str, Any],
         int(s.max_events), s.max_step, int(s.max_order), s.stability_limit_detection,
         SOLVER_METHODS[s.method], threads)
     failures: dict[int, tuple[str, str]] = {}
-    for i, flag_name, message in raw["failures"]:  # few: a Python object per failure only
-        sample = base.replace(**{name: float(values[k, i]) for k, name in enumerate(names)})
-        failures[int(i)] = (flag_name, failure_message(sample, flag_name, message))
+    for i, flag_name, message in raw["failures"]:  # few
+        # failure_message reads only the lining's name, which no override changes (and
+        # base.replace does not take an indexed "lining.coefficients[i]")
+        failures[int(i)] = (flag_name, failure_message(base, flag_name, message))
     by_metric = np.ascontiguousarray(raw["metrics"].T)  # one contiguous row per metric
     return OverrideBatchResult(
         metrics={name: by_metric[k] for k, name in enumerate(METRIC_NAMES)},

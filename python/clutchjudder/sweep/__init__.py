@@ -5,7 +5,9 @@ distribution over any parameter by its dotted name (``"clutch.max_clamp_load"``,
 of a tuple as ``"lining.coefficients[3]"``, or the lining itself by name), optionally
 correlated through a Gaussian copula, and a design (random, full-factorial, Latin
 hypercube, Sobol, Saltelli). :func:`sweep` simulates every sample with the native batch
-runner (:func:`clutchjudder.batch.run_batch`) on a pool of threads or on a Dask cluster and
+runner (:func:`clutchjudder.batch.run_batch`; for a parameter-set base with only plain numbers
+swept, :func:`clutchjudder.batch.run_batch_overrides`, the models built in C++: ``_fast``)
+on a pool of threads or on a Dask cluster and
 returns a :class:`SweepResult`: one row per sample with its index, inputs, status, integrator
 flag, message, step count and metrics, written to Parquet in chunk files as they complete.
 
