@@ -52,7 +52,7 @@ def _load_average(data: dict) -> Any:
     for key in ("load_average", "load_average_start", "loadavg_start"):
         if key in m:
             return m[key]
-    return _get(data, "loads.start")
+    return data.get("load_average", _get(data, "loads.start"))
 
 
 # One target: (id, what, file, how the figure is read, test on the figure, unit, target text)
@@ -87,12 +87,13 @@ def _equal_accuracy(d: dict) -> Any:
     return min(ratios) if ratios else None
 
 
-def _lost_reslips(d: dict) -> Any:
-    for path in ("summary.lost_reslips", "summary.1000.lost_reslips", "lost_reslips"):
-        v = _get(d, path)
-        if isinstance(v, int | float):
-            return v
-    return None
+def _lost_events(d: dict) -> Any:
+    """Re-slips and damper stays lost or spurious (bench_events.py), worst of its output rates;
+    None unless the run compared at least 10^4 samples."""
+    runs = [v for k, v in d.get("summary", {}).items() if k.startswith("auto_") and isinstance(v, dict)]
+    if not runs or min(r.get("compared", 0) for r in runs) < 10_000:
+        return None
+    return max(r["n_lost"] + r["n_spurious"] + r["n_lost_stages"] + r["n_spurious_stages"] for r in runs)
 
 
 def _cluster_memory_growth(d: dict) -> Any:
@@ -110,8 +111,8 @@ def _cluster_memory_growth(d: dict) -> Any:
 TARGETS: list[tuple[str, str, str, Reader, Callable[[Any], bool], str, str]] = [
     ("head-to-head", "one engagement at engineering accuracy, numbalsoda's cheapest / native",
      "run", _equal_accuracy, lambda v: v >= 20.0, "x", ">= 20"),
-    ("events", "re-slips lost over 10^4 randomised engagements against Verner at rtol 1e-10",
-     "events", _lost_reslips, lambda v: v == 0, "", "0"),
+    ("events", "re-slips and damper stages lost or spurious, 10^4 randomised engagements against "
+     "Verner at rtol 1e-10 (1 kHz and 250 Hz output)", "events", _lost_events, lambda v: v == 0, "", "0"),
     ("batch", "run_batch_overrides on 2 threads, metrics only, construction counted (median)",
      "batch", lambda d: _get(d, "results.overrides_2t.engagements_per_s_median"),
      lambda v: v >= 10_000, "engagements/s", ">= 10,000"),
