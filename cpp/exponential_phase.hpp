@@ -230,10 +230,9 @@ class ExponentialPhase {
             return RkRootFound;
           }
           if (n_rate_rows_ > 0) {
-            std::array<double, MaxRoots> rate_new{};
+            std::array<double, MaxRoots> rate_new;
             rates_at(zq[i], rate_new);
-            g_quarter_end_ = g_new;
-            if (turning_excursion(*lad, i, zq, tq, pq, rate_new)) {
+            if (turning_excursion(*lad, i, zq, tq, pq, g_new, rate_new)) {
               t_ret = t_;
               return RkRootFound;
             }
@@ -279,7 +278,7 @@ class ExponentialPhase {
   // engagements lost a re-slip of under a millisecond (test_switch_checks_catch_a_short_reslip).
   static constexpr double kStepPhase = 4.0;
   static constexpr double kTaylorNorm = 0.5;  // ||G h / 2^s||_1 at which the series is taken
-  // may_touch: how close to its surface (a share of the dip's depth) the cubic through an
+  // turning_excursion: how close to its surface (a share of the dip's depth) the cubic through an
   // affine switching function's values and rates must come for the turning point to be found.
   static constexpr double kExcursionMargin = 0.25;
 
@@ -553,42 +552,59 @@ class ExponentialPhase {
     for (int k = 0; k < n_rate_rows_; ++k) rate[k] = rate_rows_[k].dot(z);
   }
 
-  // Might affine g_r, on the same side at both ends of a quarter, have touched its surface in
-  // between? Only if it turns there (moving toward the surface at the first point, away at the
-  // second). The cubic through the values and rates tells how close it comes; unless it stays
-  // farther than kExcursionMargin of the dip's depth from the surface, the turning point is
-  // found on the exact solution. (The cubic's error for the fastest mode at a radian a quarter
-  // is 1/384 of its amplitude: under 1/40 of such a dip, 10x inside the margin.)
-  static bool may_touch(double ga, double gb, double da, double db, double s) {
-    const double side = ga > 0.0 ? 1.0 : -1.0;
-    if (!(side * da < 0.0 && side * db > 0.0)) return false;
-    double closest = std::min(side * ga, side * gb);
+  // Range (min, max) of the cubic through (0, ga), (1, gb) with rates da, db [1/s] over a
+  // quarter of length s, on 15 interior points.
+  static void cubic_range(double ga, double gb, double da, double db, double s, double& lo, double& hi) {
+    lo = std::numeric_limits<double>::infinity();
+    hi = -lo;
     for (int j = 1; j < 16; ++j) {
       const double x = j / 16.0, x1 = 1.0 - x;
-      const double cubic = (1.0 + 2.0 * x) * x1 * x1 * ga + x * x1 * x1 * s * da +
-                           x * x * (3.0 - 2.0 * x) * gb - x * x * x1 * s * db;
-      closest = std::min(closest, side * cubic);
+      const double c = (1.0 + 2.0 * x) * x1 * x1 * ga + x * x1 * x1 * s * da +
+                       x * x * (3.0 - 2.0 * x) * gb - x * x * x1 * s * db;
+      lo = std::min(lo, c);
+      hi = std::max(hi, c);
     }
-    const double depth = std::max(side * ga, side * gb) - closest;
-    return closest <= kExcursionMargin * depth;
   }
 
-  // Between quarter points tq[i-1] and tq[i] no switching function changed sign. For an affine
-  // one that may have touched its surface (may_touch), find where it turns (its rate's sign
-  // change, by the ladder's propagators, then Illinois on the exact solution) and look at every
-  // function there: if one has crossed, the earliest root before that point is located as at a
-  // sign change (and true is returned); else the quarter stands.
+  // Between quarter points tq[i-1] and tq[i] no switching function changed sign. An affine one
+  // can still have touched its surface in between, but only where it turns there: its rate
+  // changes sign, moving toward the surface at the first point and away at the second. The
+  // cubic through the values and rates tells how close it comes; unless it stays farther than
+  // kExcursionMargin of the dip's depth from the surface (the cubic's error for the fastest mode
+  // at a radian a quarter is 1/384 of its amplitude: under 1/40 of such a dip, 10x inside the
+  // margin), the turning point is found on the exact solution (the rate's sign change, by the
+  // ladder's propagators, then Illinois) and every function is looked at there: if one has
+  // crossed, the earliest root before that point is located as at a sign change (true).
+  // Functions with the same gradient (the damper's breaks) share the rate and differ by
+  // constants, so one cubic and one turning point serve them all.
   bool turning_excursion(const Ladder& lad, int i, const std::array<Vec, 5>& zq,
                          const std::array<double, 5>& tq, const std::array<Quad, 5>& pq,
+                         const std::array<double, MaxRoots>& g_hi,
                          const std::array<double, MaxRoots>& rate_hi) {
-    // g_ holds the values at tq[i-1]; the caller has those at tq[i] in g_new (read below).
     const double s = tq[i] - tq[i - 1];
-    for (int r = 0; r < n_roots_; ++r) {
-      const int k = rate_index_[r];
-      if (k < 0 || !may_touch(g_[r], g_quarter_end_[r], rate_[k], rate_hi[k], s)) continue;
+    for (int k = 0; k < n_rate_rows_; ++k) {
+      const double da = rate_[k], db = rate_hi[k];
+      if (da == 0.0 || db == 0.0 || (da < 0.0) == (db < 0.0)) continue;
+      int first = -1;
+      double lo = 0.0, hi = 0.0;
+      bool near = false;
+      for (int r = 0; r < n_roots_ && !near; ++r) {
+        if (rate_index_[r] != k) continue;
+        const double ga = g_[r], gb = g_hi[r], side = ga > 0.0 ? 1.0 : -1.0;
+        if (!(side * da < 0.0 && side * db > 0.0)) continue;  // turning away from this surface
+        if (first < 0) {
+          first = r;
+          cubic_range(ga, gb, da, db, s, lo, hi);
+        }
+        const double offset = ga - g_[first];
+        const double closest = std::min(std::min(side * ga, side * gb),
+                                        side > 0.0 ? lo + offset : -(hi + offset));
+        near = closest <= kExcursionMargin * (std::max(side * ga, side * gb) - closest);
+      }
+      if (!near) continue;
       ++counters_.root_evals;
       const double h = 4.0 * (tq[1] - tq[0]);
-      double t_lo = tq[i - 1], t_hi = tq[i], d_lo = rate_[k], d_hi = rate_hi[k];
+      double t_lo = tq[i - 1], t_hi = tq[i], d_lo = da, d_hi = db;
       Vec z_lo = zq[i - 1];
       for (int level = 3; level <= lad.s; ++level) {
         const Vec z_mid = lad.levels[level].lazyProduct(z_lo);
@@ -600,12 +616,10 @@ class ExponentialPhase {
         }
       }
       const double t_tol = 100.0 * std::numeric_limits<double>::epsilon() * (std::fabs(t_hi) + h);
-      const Vec z_base = z_lo;
-      const double t_base = t_lo;
       const double t_turn = bracket_root(t_lo, t_hi, d_lo, d_hi, t_tol, [&](double t) {
-        return rate_rows_[k].dot(taylor_apply(t - t_base, z_base));
+        return rate_rows_[k].dot(taylor_apply(t - t_lo, z_lo));
       });
-      const Vec z_turn = taylor_apply(t_turn - t_base, z_base);
+      const Vec z_turn = taylor_apply(t_turn - t_lo, z_lo);
       Offset y;
       physical(z_turn, y);
       std::array<double, MaxRoots> g_turn{};
@@ -650,7 +664,6 @@ class ExponentialPhase {
   Quad q_ = Quad::Zero(), p_ = Quad::Zero();
   double t_ = 0.0;
   std::array<double, MaxRoots> g_{};
-  std::array<double, MaxRoots> g_quarter_end_{};  // the values at the quarter's end (turning_excursion)
   std::array<int, MaxRoots> root_dir_{};
   // The affine switching functions' rates (prepare_rates): distinct rows, each function's row
   // (-1: not affine, sampled only), and the rates at the last point looked at.
