@@ -169,9 +169,31 @@ struct ExponentialSystem {
     u->shifted(g);
   }
   void root_sides(int* side) const { dl::root_sides(*u->d, u->mode, side); }
-  // No rates for the general driveline's switching functions yet: they are sampled at the
-  // quarter points only (exponential_phase.hpp, turning_excursion).
-  bool root_gradient(int, Offset&) const { return false; }
+  // The affine switching functions (driveline_model.cpp, roots): each friction element's slip
+  // w = y_a - ratio y_b against its band (Karnopp) or zero (exact, slipping), and each
+  // compliance's twist against its breaks. Torque caps, mu and stuck capacities are not
+  // affine: sampled only (exponential_phase.hpp, turning_excursion).
+  bool root_gradient(int r, Offset& grad) const {
+    const Driveline& d = *u->d;
+    grad.setZero();
+    const int friction_roots = kRootsPerFriction * d.n_friction;
+    if (r < friction_roots) {
+      const int e = r / kRootsPerFriction, k = r % kRootsPerFriction;
+      const Friction& fe = d.friction[static_cast<std::size_t>(e)];
+      if (k > 1 || (fe.exact && (u->mode.region[e] == Stuck || k == 1))) return false;
+      grad[fe.a] += 1.0;
+      grad[fe.b] -= fe.ratio;  // a ground element: b = a, ratio 0
+      return true;
+    }
+    for (int j = 0; j < d.n_compliances; ++j) {
+      const int first = d.break_root[j], breaks = d.compliances[static_cast<std::size_t>(j)].spring.n_breaks;
+      if (r >= first && r < first + breaks) {
+        grad[d.n_bodies + j] = 1.0;
+        return true;
+      }
+    }
+    return false;
+  }
   void power(double t, const double* y, double* p) const {
     std::array<double, kMaxStates> dy;
     dl::rhs(*u->d, u->mode, u->cons, t, y, dy.data(), p);

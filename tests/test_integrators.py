@@ -339,3 +339,12 @@ def test_a_surface_touched_between_checks_is_found(case, rate):
     assert [e.kind for e in r.events] == [e.kind for e in ref.events]
     np.testing.assert_allclose([e.t for e in r.events], [e.t for e in ref.events], atol=1e-8)
     assert np.abs(r.data[-1, 1:8] - ref.data[-1, 1:8]).max() <= 1e-5
+    # the general core (any driveline) checks the same rates: the same events on the paper's chain
+    g = cj.simulate(p, core="general")
+    name = {"stage": "damper_stage"}  # the general core's name for a spring's stage change
+    general = [(name.get(e.kind, e.kind), e.t) for e in g.events]
+    paper = [(e.kind, e.t) for e in r.events]
+    keep = ("slip", "lock_up", "damper_stage")
+    assert [k for k, _ in general if k in keep] == [k for k, _ in paper if k in keep]
+    np.testing.assert_allclose([t for k, t in general if k in keep], [t for k, t in paper if k in keep],
+                               atol=1e-8)
