@@ -143,7 +143,11 @@ TARGETS: list[tuple[str, str, str, Reader, Callable[[Any], bool], str, str]] = [
      "cluster", _cluster_memory_growth,
      lambda v: v["n"] >= 10**6 and max(v["client_growth_MiB"], v["worst_worker_growth_MiB"]) < 100,
      "", "10^6 samples, < 100 MiB"),
-    ("paper-no-slower", "paper preset core, candidate / baseline (median of per-round ratios)",
+    ("paper-simulate-no-slower", "paper preset simulate(), candidate / baseline (median of "
+     "per-round ratios, linings A-D)",
+     "drivelines", lambda d: _get(d, "before_after.sim_geomean_A_D.median_round_ratio"),
+     lambda v: v <= 1.05, "", "<= 1.05"),
+    ("paper-no-slower", "paper preset bare core (_core.run), candidate / baseline (the same)",
      "drivelines", lambda d: _get(d, "before_after.core_geomean_A_D.median_round_ratio"),
      lambda v: v <= 1.05, "", "<= 1.05"),
     ("bodies", "cost per engagement of 7 / 12 / 24-body chains [ms]",
