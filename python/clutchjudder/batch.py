@@ -138,7 +138,6 @@ def _check_threads(threads: Any) -> int:
 def _override_values(base: ClutchParameters, overrides: Any) -> tuple[list[str], np.ndarray]:
     """The names and the (k, n) float64 values of the overrides, each checked as its field
     checks a single value (finite, sign, integer, bounds); ParameterError naming the field."""
-    import dataclasses
 
     if not isinstance(overrides, dict):
         raise ParameterError("overrides", type(overrides).__name__,
@@ -164,31 +163,9 @@ def _override_values(base: ClutchParameters, overrides: Any) -> tuple[list[str],
             raise ParameterError(name, f"{len(v)} samples",
                                  f"must have as many samples as {first} ({n})")
         v = v.astype(np.float64)
-        group, _, leaf = name.rpartition(".")
-        if group == "lining":
+        if name.startswith("lining."):
             _coefficient_slot(base, name)  # refuses a table lining, a power it does not have
-            meta: Any = {"check": "finite", "unit": "(s/m)^k"}
-        else:
-            meta = {f.name: f.metadata for f in dataclasses.fields(base.get(group))}[leaf]
-        check, unit = meta.get("check", "finite"), meta.get("unit", "")
-        good = np.isfinite(v)
-        allowed = "must be finite"
-        if check == "positive":
-            good &= v > 0
-            allowed = "must be finite and > 0"
-        elif check == "nonnegative":
-            good &= v >= 0
-            allowed = "must be finite and >= 0"
-        elif check == "negative":
-            good &= v < 0
-            allowed = "must be finite and < 0"
-        if meta.get("integer"):
-            good &= v == np.round(v)
-            allowed += ", an integer"
-        if meta.get("bounds"):
-            lo, hi = meta["bounds"]
-            good &= (v >= lo) & (v <= hi)
-            allowed += f", in [{lo}, {hi}]"
+        good, allowed, unit = field_mask(base, name, v)
         if not good.all():
             i = int(np.flatnonzero(~good)[0])
             raise ParameterError(name, float(v[i]), f"{allowed} (sample {i})", unit)
@@ -196,6 +173,40 @@ def _override_values(base: ClutchParameters, overrides: Any) -> tuple[list[str],
     if n is None:
         raise ParameterError("overrides", {}, "needs at least one dotted name -> array")
     return names, np.stack(rows)
+
+
+def field_mask(base: ClutchParameters, name: str, v: np.ndarray) -> tuple[np.ndarray, str, str]:
+    """Which of the values ``v`` of the dotted field ``name`` pass the field's own check, as
+    check_number runs it on one value (finite, its sign, an integer, its bounds; a lining
+    coefficient: finite): the (n,) mask, what is allowed, and the unit. Shared by the
+    overrides' check and the sweep's fast path (sweep/_fast.py)."""
+    import dataclasses
+
+    group, _, leaf = name.rpartition(".")
+    if group == "lining":
+        meta: Any = {"check": "finite", "unit": "(s/m)^k"}
+    else:
+        meta = {f.name: f.metadata for f in dataclasses.fields(base.get(group))}[leaf]
+    check, unit = meta.get("check", "finite"), meta.get("unit", "")
+    good = np.isfinite(v)
+    allowed = "must be finite"
+    if check == "positive":
+        good &= v > 0
+        allowed = "must be finite and > 0"
+    elif check == "nonnegative":
+        good &= v >= 0
+        allowed = "must be finite and >= 0"
+    elif check == "negative":
+        good &= v < 0
+        allowed = "must be finite and < 0"
+    if meta.get("integer"):
+        good &= v == np.round(v)
+        allowed += ", an integer"
+    if meta.get("bounds"):
+        lo, hi = meta["bounds"]
+        good &= (v >= lo) & (v <= hi)
+        allowed += f", in [{lo}, {hi}]"
+    return good, allowed, unit
 
 
 def _coefficient_slot(base: ClutchParameters, name: str) -> int:

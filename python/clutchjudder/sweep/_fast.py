@@ -12,7 +12,6 @@ suspects (few) take the object path, which gives their text, and the rest are ru
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -20,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from .._common import INDEXED_NAME
-from ..batch import _MU_NAMES, OVERRIDE_FIELDS, OverrideBatchResult, run_batch_overrides
+from ..batch import _MU_NAMES, OVERRIDE_FIELDS, OverrideBatchResult, field_mask, run_batch_overrides
 from ..parameters import ClutchParameters
 
 # ClutchParameters._check_friction_positive's grid: 2001 points from 0 to the slip range's top
@@ -98,27 +97,9 @@ def _suspects(base: ClutchParameters, cols: dict[str, np.ndarray], n: int) -> np
 
 
 def _field_ok(base: ClutchParameters, name: str, v: np.ndarray) -> np.ndarray:
-    """(n,) bool: ``v`` passes the field's own check (check_number: finite, its sign, an
-    integer, its bounds); a lining coefficient must be finite (FrictionMaterial)."""
-    ok = np.isfinite(v)
-    if name.startswith("lining."):
-        return ok
-    group, _, leaf = name.rpartition(".")
-    meta = {f.name: f.metadata for f in dataclasses.fields(base.get(group))}[leaf]
-    check = meta.get("check", "finite")
-    with np.errstate(invalid="ignore"):
-        if check == "positive":
-            ok &= v > 0
-        elif check == "nonnegative":
-            ok &= v >= 0
-        elif check == "negative":
-            ok &= v < 0
-        if meta.get("integer"):
-            ok &= v == np.floor(v)
-        if meta.get("bounds"):
-            lo, hi = meta["bounds"]
-            ok &= (v >= lo) & (v <= hi)
-    return ok
+    """(n,) bool: ``v`` passes the field's own check (batch.field_mask, what
+    run_batch_overrides checks too)."""
+    return field_mask(base, name, v)[0]
 
 
 def _negative_mu(base: ClutchParameters, cols: dict[str, np.ndarray], n: int,
