@@ -81,6 +81,30 @@ void apply_overrides(const OverrideBase& base, const std::vector<int>& slots, co
   travel = r / (gbx * dif);  // as Vehicle.travel_per_input_radian, operation for operation
 }
 
+// Runs worker() on `threads` threads (the calling one among them, at most one per sample),
+// each taking samples from `next` until it reaches n. The first exception stops the others
+// (next = n) and is rethrown once all have joined.
+template <class Worker>
+void on_threads(std::size_t n, int threads, std::atomic<std::size_t>& next, Worker&& worker) {
+  std::exception_ptr error;
+  std::mutex error_lock;
+  auto guarded = [&]() {
+    try {
+      worker();
+    } catch (...) {
+      std::lock_guard<std::mutex> guard(error_lock);
+      if (!error) error = std::current_exception();
+      next = n;
+    }
+  };
+  const int n_threads = std::max(1, std::min<int>(threads, static_cast<int>(std::max<std::size_t>(n, 1))));
+  std::vector<std::thread> pool;
+  for (int k = 1; k < n_threads; ++k) pool.emplace_back(guarded);
+  guarded();
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+}
+
 }  // namespace
 
 BatchOutput run_batch(const std::vector<BatchSample>& samples, const RunOptions& options,
@@ -98,39 +122,25 @@ BatchOutput run_batch(const std::vector<BatchSample>& samples, const RunOptions&
   out.traces.assign(n * out.n_trace * kColumns, std::numeric_limits<double>::quiet_NaN());
 
   std::atomic<std::size_t> next{0};
-  std::exception_ptr error;
-  std::mutex error_lock;
-  auto worker = [&]() {
-    try {
-      Engagement engagement;
-      std::vector<double> rows(static_cast<std::size_t>(n_out) * kColumns);
-      std::vector<double> t_run;
-      t_run.reserve(t_out.size());
-      for (std::size_t i = next++; i < n; i = next++) {
-        const BatchSample& s = samples[i];
-        RunStatus st = run_one(engagement, rows, t_run, *s.model, s.y0, s.travel_per_radian,
-                               options, t_out, trace_stride == 0, out.metrics.data() + i * kMetrics);
-        out.flag[i] = st.flag;
-        out.flag_name[i] = st.flag_name;
-        out.message[i] = st.message;
-        out.t_reached[i] = st.t_reached;
-        out.steps[i] = st.stats.steps;
-        for (int r = 0; r < out.n_trace && r * trace_stride < st.rows_filled; ++r)
-          std::copy_n(rows.data() + static_cast<std::size_t>(r) * trace_stride * kColumns, kColumns,
-                      out.traces.data() + (i * out.n_trace + r) * kColumns);
-      }
-    } catch (...) {
-      std::lock_guard<std::mutex> guard(error_lock);
-      if (!error) error = std::current_exception();
-      next = n;  // stop the others
+  on_threads(n, threads, next, [&]() {
+    Engagement engagement;
+    std::vector<double> rows(static_cast<std::size_t>(n_out) * kColumns);
+    std::vector<double> t_run;
+    t_run.reserve(t_out.size());
+    for (std::size_t i = next++; i < n; i = next++) {
+      const BatchSample& s = samples[i];
+      RunStatus st = run_one(engagement, rows, t_run, *s.model, s.y0, s.travel_per_radian,
+                             options, t_out, trace_stride == 0, out.metrics.data() + i * kMetrics);
+      out.flag[i] = st.flag;
+      out.flag_name[i] = st.flag_name;
+      out.message[i] = st.message;
+      out.t_reached[i] = st.t_reached;
+      out.steps[i] = st.stats.steps;
+      for (int r = 0; r < out.n_trace && r * trace_stride < st.rows_filled; ++r)
+        std::copy_n(rows.data() + static_cast<std::size_t>(r) * trace_stride * kColumns, kColumns,
+                    out.traces.data() + (i * out.n_trace + r) * kColumns);
     }
-  };
-  const int n_threads = std::max(1, std::min<int>(threads, static_cast<int>(std::max<std::size_t>(n, 1))));
-  std::vector<std::thread> pool;
-  for (int k = 1; k < n_threads; ++k) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
+  });
   return out;
 }
 
@@ -144,43 +154,30 @@ void run_batch_overrides(const OverrideBase& base, const std::vector<int>& slots
   // lands in its own slot, so the thread count cannot change a result.
   constexpr std::size_t kBlock = 16;
   std::atomic<std::size_t> next{0};
-  std::exception_ptr error;
-  std::mutex lock;  // the failures and the first error
-  auto worker = [&]() {
-    try {
-      Engagement engagement;
-      ModelData model;
-      State y0;
-      double travel = 0.0;
-      std::vector<double> rows(t_out.size() * kColumns);
-      std::vector<double> t_run;
-      t_run.reserve(t_out.size());
-      for (std::size_t b = next.fetch_add(kBlock); b < n; b = next.fetch_add(kBlock)) {
-        for (std::size_t i = b; i < std::min(n, b + kBlock); ++i) {
-          apply_overrides(base, slots, values, n, i, model, y0, travel);
-          RunStatus st = run_one(engagement, rows, t_run, model, y0, travel, options, t_out, true,
-                                 out.metrics + i * kMetrics);
-          out.flag[i] = st.flag;
-          out.t_reached[i] = st.t_reached;
-          out.steps[i] = st.stats.steps;
-          if (st.flag != 0) {
-            std::lock_guard<std::mutex> guard(lock);
-            out.failures.push_back({i, st.flag_name, st.message});
-          }
+  std::mutex failures_lock;
+  on_threads(n, threads, next, [&]() {
+    Engagement engagement;
+    ModelData model;
+    State y0;
+    double travel = 0.0;
+    std::vector<double> rows(t_out.size() * kColumns);
+    std::vector<double> t_run;
+    t_run.reserve(t_out.size());
+    for (std::size_t b = next.fetch_add(kBlock); b < n; b = next.fetch_add(kBlock)) {
+      for (std::size_t i = b; i < std::min(n, b + kBlock); ++i) {
+        apply_overrides(base, slots, values, n, i, model, y0, travel);
+        RunStatus st = run_one(engagement, rows, t_run, model, y0, travel, options, t_out, true,
+                               out.metrics + i * kMetrics);
+        out.flag[i] = st.flag;
+        out.t_reached[i] = st.t_reached;
+        out.steps[i] = st.stats.steps;
+        if (st.flag != 0) {
+          std::lock_guard<std::mutex> guard(failures_lock);
+          out.failures.push_back({i, st.flag_name, st.message});
         }
       }
-    } catch (...) {
-      std::lock_guard<std::mutex> guard(lock);
-      if (!error) error = std::current_exception();
-      next = n;  // stop the others
     }
-  };
-  const int n_threads = std::max(1, std::min<int>(threads, static_cast<int>(std::max<std::size_t>(n, 1))));
-  std::vector<std::thread> pool;
-  for (int k = 1; k < n_threads; ++k) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
+  });
   std::sort(out.failures.begin(), out.failures.end(),
             [](const OverrideOutput::Failure& a, const OverrideOutput::Failure& b) {
               return a.index < b.index;
