@@ -163,26 +163,7 @@ py::dict run(const ModelData& model, const Array& y0_absolute, const Array& t_ou
     const double* t = t_out.data();
     double* o = out.mutable_data();
     py::gil_scoped_release nogil;
-    st = thread_engagement().run(model, y0, opt, t, n, o);
-    // No wrong answer marked ok: a run that finished with an infinite or NaN value in its rows
-    // fails (the flag simulate() raises). An exponent of all ones is inf or NaN; the integer
-    // test vectorises, which the rows' size (5,001 x 33 doubles in the paper's run) asks for.
-    if (st.flag == 0 && st.rows_filled > 0) {
-      const std::size_t count = static_cast<std::size_t>(st.rows_filled) * kColumns;
-      constexpr std::uint64_t kExponent = 0x7ff0000000000000ULL;
-      std::uint64_t non_finite = 0;
-      for (std::size_t i = 0; i < count; ++i) {
-        std::uint64_t bits;
-        std::memcpy(&bits, o + i, sizeof bits);
-        non_finite |= static_cast<std::uint64_t>((bits & kExponent) == kExponent);
-      }
-      if (non_finite != 0) {
-        st.flag = -1;
-        st.flag_name = "NON_FINITE_OUTPUT";
-        st.message = "the solution holds non-finite values";
-        st.t_reached = o[(static_cast<std::size_t>(st.rows_filled) - 1) * kColumns];  // its time
-      }
-    }
+    st = thread_engagement().run(model, y0, opt, t, n, o);  // rows checked finite there
   }
   py::array_t<double> events({static_cast<int>(st.events.size()), 3});
   auto ev = events.mutable_unchecked<2>();

@@ -1,6 +1,7 @@
 #include "driveline_engagement.hpp"
 
 #include "exponential_phase.hpp"
+#include "finite_rows.hpp"
 #include "integrator_report.hpp"
 #include "runge_kutta.hpp"
 #include "cvodes_bdf.hpp"
@@ -419,6 +420,7 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
   I.last_message.clear();
   I.user.d = &d;
   int row = 0;
+  bool non_finite = false;  // in a row written (finite_rows.hpp)
   Stepper* active = nullptr;
   const int n_cols = column_count(d);
   auto fail = [&](int flag, double t, const std::string& why = std::string()) {
@@ -504,7 +506,9 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
       return fail(kModeMismatch, t, mismatch_message(d, disagrees, t));
     }
     while (row < n_out && t_out[row] <= t) {
-      observe(d, U.mode, U.cons, t_out[row], y.data(), q, out + static_cast<long>(row) * n_cols);
+      double* r = out + static_cast<long>(row) * n_cols;
+      observe(d, U.mode, U.cons, t_out[row], y.data(), q, r);
+      non_finite |= has_non_finite(r, n_cols);
       ++row;
     }
     if (row == n_out) break;
@@ -528,7 +532,9 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
       };
       while (row < n_out && t_out[row] < t_stop) {
         drift(t_out[row]);
-        observe(d, U.mode, U.cons, t_out[row], y.data(), q, out + static_cast<long>(row) * n_cols);
+        double* r = out + static_cast<long>(row) * n_cols;
+        observe(d, U.mode, U.cons, t_out[row], y.data(), q, r);
+        non_finite |= has_non_finite(r, n_cols);
         ++row;
       }
       drift(t_stop);
@@ -645,6 +651,7 @@ Status Engagement::run(const Driveline& d, const double* y0, const RunOptions& o
   active->collect(st.stats);
   st.t_reached = t;
   st.rows_filled = row;
+  flag_non_finite(st, non_finite, t_out[row - 1]);
   return st;
 }
 

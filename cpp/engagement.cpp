@@ -1,6 +1,7 @@
 #include "engagement.hpp"
 
 #include "exponential_phase.hpp"
+#include "finite_rows.hpp"
 #include "integrator_report.hpp"
 #include "runge_kutta.hpp"
 #include "cvodes_bdf.hpp"
@@ -528,11 +529,20 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   const double t_final = t_out[n_out - 1];
   State y = y0;
   double q[2] = {0.0, 0.0};
+  bool non_finite = false;  // in a row written (finite_rows.hpp)
   auto write_rows_until = [&](double t_now, const Mode& mode) {
     while (row < n_out && t_out[row] <= t_now) {
-      observe(model, mode, t_out[row], y.data(), q, out + static_cast<long>(row) * kColumns);
+      double* r = out + static_cast<long>(row) * kColumns;
+      observe(model, mode, t_out[row], y.data(), q, r);
+      non_finite |= has_non_finite(r, kColumns);
       ++row;
     }
+  };
+  auto finished = [&](double t_now) {
+    st.t_reached = t_now;
+    st.rows_filled = row;
+    flag_non_finite(st, non_finite, t_out[row - 1]);
+    return st;
   };
 
   // Phase 1, before cushion contact (F_n = 0): exact when the driven chain is at rest
@@ -552,17 +562,14 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
         std::copy_n(out + static_cast<long>(first) * kColumns, kColumns, r);
         observe_state(t_out[row], y.data(), r);
       }
+      non_finite |= has_non_finite(r, kColumns);
       ++row;
     }
     y[7] = th0 + y[0] * (t_end - t0);
     y[8] = th1 + y[1] * (t_end - t0);
     t = t_end;
   }
-  if (row == n_out) {
-    st.t_reached = t;
-    st.rows_filled = row;
-    return st;
-  }
+  if (row == n_out) return finished(t);
 
   // Phase 2: integrate from t, restarting at every switch (with the stepper for the mode).
   I.ud.mode = mode_at(model, t, y.data());
@@ -675,9 +682,7 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
     }
   }
   active->collect(stats);
-  st.t_reached = t;
-  st.rows_filled = row;
-  return st;
+  return finished(t);
 }
 
 }  // namespace clutchjudder

@@ -51,6 +51,22 @@ def test_failed_sample_is_recorded_and_others_complete():
     assert out.metrics["energy_dissipated_J"][3] == ref.metrics["energy_dissipated_J"][0]
 
 
+def test_rows_that_overflow_fail_in_the_batch_as_in_simulate():
+    # The core checks every row as it writes it (simulate's check): the flywheel's free angle
+    # w0 t passes the largest double after 1.797 s at w0 = 1e308 rad/s. A batch that writes
+    # those rows (traces kept) fails the sample with simulate's flag; the finite one passes.
+    bad = cj.paper_parameters("A-const").replace(
+        **{"initial.flywheel_speed": 1e308, "solver.t_end": 3.0, "solver.output_rate_hz": 10.0})
+    good = bad.replace(**{"initial.flywheel_speed": 1e307})
+    with pytest.raises(cj.IntegrationError) as err:
+        cj.simulate(bad)
+    out = run_batch([bad, good], threads=2, trace_rate_hz=10.0)
+    assert list(out.ok) == [False, True]
+    assert (out.flag_name[0], out.flag[0]) == (err.value.flag, err.value.code) == ("NON_FINITE_OUTPUT", -1)
+    assert out.t_reached[0] == err.value.t_reached == 3.0
+    assert np.isnan(out.metrics["final_speed_rpm"][0]) and np.isfinite(out.metrics["final_speed_rpm"][1])
+
+
 def test_decimated_traces():
     samples = _samples(2)
     out = run_batch(samples, threads=2, trace_rate_hz=50.0)

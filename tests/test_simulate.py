@@ -128,23 +128,26 @@ def test_repeated_calls_do_not_leak():
 
 
 # ---- no wrong answer marked ok: rows that are not finite fail (checked by the core) ----------
-def test_non_finite_rows_fail_where_the_free_rotation_overflows():
+@pytest.mark.parametrize("core", ["paper", "general"])
+def test_non_finite_rows_fail_where_the_free_rotation_overflows(core):
     # Before contact the flywheel turns freely, angle = w0 t exactly: at w0 = 1e308 rad/s the
     # angle passes the largest double (1.797e308) after 1.797 s, and only that column goes inf.
+    # Both cores check their rows as they write them.
     p = cj.paper_parameters("A-const").replace(**{"initial.flywheel_speed": 1e308})
     with pytest.raises(IntegrationError, match="non-finite") as err:
-        cj.simulate(p, t_end=3.0, output_rate_hz=10)
+        cj.simulate(p, t_end=3.0, output_rate_hz=10, core=core)
     e = err.value
     assert (e.flag, e.code, e.t_reached) == ("NON_FINITE_OUTPUT", -1, 3.0)
     part = e.partial
     angle = part.angle["flywheel"]
     overflow = part.t > sys.float_info.max / 1e308
     assert np.array_equal(~np.isfinite(angle), overflow) and overflow.any()
-    others = np.delete(part.data, cj.result.COLUMNS.index("angle_flywheel"), axis=1)
-    assert np.isfinite(others).all()
+    if core == "paper":
+        others = np.delete(part.data, cj.result.COLUMNS.index("angle_flywheel"), axis=1)
+        assert np.isfinite(others).all()
     # one decade slower, the same run is finite everywhere and passes, with the exact angle
     q = cj.paper_parameters("A-const").replace(**{"initial.flywheel_speed": 1e307})
-    r = cj.simulate(q, t_end=3.0, output_rate_hz=10)
+    r = cj.simulate(q, t_end=3.0, output_rate_hz=10, core=core)
     assert np.array_equal(r.angle["flywheel"], 1e307 * r.t)
 
 

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from . import _core
 from ._common import output_times
 from .driveline_result import DrivelineResult
@@ -46,10 +44,7 @@ def simulate_driveline(driveline: Driveline, solver: SolverOptions | None = None
                               s.stability_limit_detection, SOLVER_METHODS[s.method])
     rows = raw["rows"]
     result = DrivelineResult(driveline, model, s, raw["output"][:rows], raw["events"], raw["stats"])
-    if raw["flag"] != 0:
+    if raw["flag"] != 0:  # NON_FINITE_OUTPUT too: the core checks every row it writes
         raise IntegrationError(raw["flag_name"], raw["flag"], raw["t_reached"],
                                f"driveline {driveline.name!r}: {raw['message']}", result, s.method)
-    if not np.isfinite(result.data).all():
-        raise IntegrationError("NON_FINITE_OUTPUT", -1, float(result.t[-1]),
-                               "the solution holds non-finite values", result, s.method)
     return result
