@@ -116,11 +116,10 @@ void observe_state(double t, const double* y, double* row) {
   }
 }
 
-void observe(const ModelData& m, const Mode& mode, double t, const double* y, const double* q,
-             double* row) {
+// One output row at (t, y); fn: the clamp load at t [N] (clamp_load).
+void observe(const ModelData& m, const Mode& mode, double t, double fn, const double* y,
+             const double* q, double* row) {
   observe_state(t, y, row);
-  double fn, dfn;
-  clamp_load(m, t, fn, dfn);
   const Torques T = shaft_torques(m, mode, y);
   const FrictionState f = friction_at(m, mode, y, fn, T);
   row[ColClampLoad] = fn;
@@ -530,10 +529,14 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   State y = y0;
   double q[2] = {0.0, 0.0};
   bool non_finite = false;  // in a row written (finite_rows.hpp)
-  auto write_rows_until = [&](double t_now, const Mode& mode) {
+  // fn_now: the clamp load at t_now, that of the rows at t_now (a row is written where the
+  // integrator stopped at its time).
+  auto write_rows_until = [&](double t_now, double fn_now, const Mode& mode) {
     while (row < n_out && t_out[row] <= t_now) {
       double* r = out + static_cast<long>(row) * kColumns;
-      observe(model, mode, t_out[row], y.data(), q, r);
+      double fn = fn_now, dfn;
+      if (t_out[row] != t_now) clamp_load(model, t_out[row], fn, dfn);
+      observe(model, mode, t_out[row], fn, y.data(), q, r);
       non_finite |= has_non_finite(r, kColumns);
       ++row;
     }
@@ -557,7 +560,9 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
       y[8] = th1 + y[1] * (t_out[row] - t0);
       double* r = out + static_cast<long>(row) * kColumns;
       if (row == first) {
-        observe(model, mode, t_out[row], y.data(), q, r);
+        double fn, dfn;
+        clamp_load(model, t_out[row], fn, dfn);
+        observe(model, mode, t_out[row], fn, y.data(), q, r);
       } else {  // loads and torques are those of the first row: only the angles move
         std::copy_n(out + static_cast<long>(first) * kColumns, kColumns, r);
         observe_state(t_out[row], y.data(), r);
@@ -596,12 +601,14 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
   while (true) {
     // The mode must agree with the state wherever the solution is reported: a switch the
     // integrator did not see would otherwise go on with the wrong law, and be reported ok.
-    const int disagrees = mode_disagreement(model, I.ud.mode, I.ud.shift.data(), t, y.data());
+    double fn, dfn;
+    clamp_load(model, t, fn, dfn);  // once for the check and the rows at t
+    const int disagrees = mode_disagreement(model, I.ud.mode, I.ud.shift.data(), fn, y.data());
     if (disagrees >= 0) {
       active->collect(stats);
       return fail(kModeMismatch, t, mode_mismatch_message(model, I.ud.mode, t, y.data(), disagrees));
     }
-    write_rows_until(t, I.ud.mode);
+    write_rows_until(t, fn, I.ud.mode);
     if (row == n_out) break;
 
     const double t_stop = next_stop < 2 ? std::min(stops[next_stop], t_final) : t_final;

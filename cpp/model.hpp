@@ -24,6 +24,7 @@
 #include <array>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <vector>
 
 #include "hermite.hpp"
@@ -134,24 +135,40 @@ struct ModelData {
   std::array<double, kBodies> inv_inertia{};  // 1 / J [1/(kg m^2)]
   double inv_band_speed = 0.0;                 // 1 / omega0 [s/rad]
   double lock_share = 0.0;                     // J0 / (J0 + J1), see stuck_share()
+  // From the release profile's last knot on, h is held (Extrapolation::Clamp) and F_n with it:
+  // tau = t / release_time at that knot, and F_n [N] and dF_n/dt [N/s] from there on.
+  double held_tau = std::numeric_limits<double>::infinity();
+  double held_load = 0.0, held_load_rate = 0.0;
 
   void finalize();
 };
 
 // Clamp load and its time derivative [N, N/s].
-inline void clamp_load(const ModelData& m, double t, double& fn, double& dfn_dt) {
+// F_n and dF_n/dt at a release travel fraction h and its rate dh/dtau (MODEL.md 4).
+inline void clamp_load_at_travel(const ModelData& m, double h, double dh, double& fn, double& dfn_dt) {
   fn = 0.0;
   dfn_dt = 0.0;
-  if (t <= m.contact_time) return;
-  const double tau = t * m.inv_release_time;
-  double h, dh;
-  m.release.eval(tau, h, dh);
   const double u = (m.plate_travel * h - (m.plate_travel - m.cushion_travel)) * m.inv_cushion_travel;
   if (u <= 0.0) return;
   double g, dg;
   m.cushion.eval(u, g, dg);
   fn = m.max_clamp_load * g;
   dfn_dt = m.max_clamp_load * dg * (m.plate_travel * dh * m.inv_release_time) * m.inv_cushion_travel;
+}
+
+inline void clamp_load(const ModelData& m, double t, double& fn, double& dfn_dt) {
+  fn = 0.0;
+  dfn_dt = 0.0;
+  if (t <= m.contact_time) return;
+  const double tau = t * m.inv_release_time;
+  if (tau >= m.held_tau) {  // the same numbers as below, computed once (finalize)
+    fn = m.held_load;
+    dfn_dt = m.held_load_rate;
+    return;
+  }
+  double h, dh;
+  m.release.eval(tau, h, dh);
+  clamp_load_at_travel(m, h, dh, fn, dfn_dt);
 }
 
 inline void ModelData::finalize() {
@@ -161,6 +178,12 @@ inline void ModelData::finalize() {
   damper.prepare();
   inv_band_speed = 1.0 / band_speed;
   lock_share = inertia[0] / (inertia[0] + inertia[1]);
+  held_tau = std::numeric_limits<double>::infinity();
+  if (!release.empty() && release.outside == Extrapolation::Clamp) {
+    // HermiteCurve::eval past its last knot: the last value, slope 0, whatever tau
+    held_tau = release.x.back();
+    clamp_load_at_travel(*this, release.y.back(), 0.0, held_load, held_load_rate);
+  }
   // Contact: first time at which the plate travel reaches the cushion; bisection on the
   // monotone release profile.
   const double target = (plate_travel - cushion_travel) / plate_travel;
@@ -420,11 +443,12 @@ inline void root_shifts(const ModelData& m, const Mode& mode, const double* y, d
 
 // The first switching function (shifted by root_shifts) whose sign contradicts the mode at
 // (t, y), or -1 when the mode and the state agree (zero agrees with either side).
-inline int mode_disagreement(const ModelData& m, const Mode& mode, const double* shift, double t,
+// fn: the clamp load at that time [N] (clamp_load).
+inline int mode_disagreement(const ModelData& m, const Mode& mode, const double* shift, double fn,
                              const double* y) {
   std::array<double, kFixedRoots + kMaxDamperBreaks> g{};
   std::array<int, kFixedRoots + kMaxDamperBreaks> side{};
-  roots(m, mode, t, y, g.data());
+  roots_at_load(m, mode, fn, y, g.data());
   root_sides(m, mode, side.data());
   for (int r = 0; r < root_count(m); ++r) {
     const double gs = g[r] + shift[r];
