@@ -392,7 +392,13 @@ struct ExponentialSystem {
   }
   void power(double t, const double* y, double* p) const {
     const ModelData& m = *u->model;
-    dissipated_power(m, y, friction_at(m, u->mode, y, load(t), shaft_torques(m, u->mode, y)).torque, p);
+    const double fn = load(t);
+    // The shaft torques only for the stuck disc's holding torque (friction_at): the quarter
+    // points of a slip ask for this power 4 times a step.
+    const double torque = u->mode.friction == Stuck
+                              ? friction_at(m, u->mode, y, fn, shaft_torques(m, u->mode, y)).torque
+                              : friction_torque(m, u->mode, y[0] - y[1], fn).torque;
+    dissipated_power(m, y, torque, p);
   }
   // Angular momentum, sum J w: no external torque acts on the driveline (MODEL.md 5-6).
   void invariant(State& c) const {
