@@ -201,9 +201,9 @@ def python_overhead(params: cj.ClutchParameters, rounds: int) -> list[dict]:
         "simulate(p).metrics": lambda: cj.simulate(params).metrics,
     }
     out = [{"case": name, **_interleaved(fn, bare, rounds)} for name, fn in cases.items()]
-    # The core now checks its rows for inf and NaN itself (the check simulate() made in NumPy
-    # before): one pass over the 5,001 x 33 doubles, bound by memory like NumPy's. NumPy's
-    # pass over rows just written is the yardstick of what that check costs inside the core.
+    # The core checks each row for inf and NaN as it writes it (finite_rows.hpp), where
+    # simulate() once made one NumPy pass over the 5,001 x 33 doubles: that pass, timed here,
+    # is what the check cost in Python.
     rows = bare()["output"]
     best, median, _ = timed(lambda: bool(np.isfinite(rows).all()), max(rounds // 4, 5))
     core_best = min(r["core_best_s"] for r in out)
@@ -258,8 +258,8 @@ def print_python_layer(overhead: list[dict], startup: list[dict]) -> None:
           f"{'core':>9s} {'overhead':>9s}")
     for r in overhead:
         if "ratio_median" not in r:
-            print(f"  {r['case']} (NumPy, on rows in cache; the core's own check reads the same "
-                  f"rows): {r['candidate_best_s'] * 1e6:.1f} us, "
+            print(f"  {r['case']} in NumPy (what the check cost in Python; the core checks each "
+                  f"row as it writes it): {r['candidate_best_s'] * 1e6:.1f} us, "
                   f"{r['share_of_core_best']:.1%} of the core's best")
             continue
         print(f"  {r['case']:24s} {r['ratio_best']:10.3f} {r['ratio_median']:7.3f} "
