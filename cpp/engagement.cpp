@@ -104,7 +104,8 @@ int roots_cb(sunrealtype t, N_Vector y, sunrealtype* g, void* data) {
   return 0;
 }
 
-// Time, speeds, absolute angles and twists of one output row.
+// Time, speeds, absolute angles and twists of one output row: its first kStateColumns.
+constexpr int kStateColumns = ColTwist0 + kTwists;
 void observe_state(double t, const double* y, double* row) {
   row[ColTime] = t;
   for (int b = 0; b < kBodies; ++b) row[ColSpeed0 + b] = y[b];
@@ -569,11 +570,12 @@ RunStatus Engagement::run(const ModelData& model, const State& y0, const RunOpti
         double fn, dfn;
         clamp_load(model, t_out[row], fn, dfn);
         observe(model, mode, t_out[row], fn, y.data(), q, r);
+        non_finite |= has_non_finite(r, kColumns);
       } else {  // loads and torques are those of the first row: only the angles move
         std::copy_n(out + static_cast<long>(first) * kColumns, kColumns, r);
         observe_state(t_out[row], y.data(), r);
+        non_finite |= has_non_finite(r, kStateColumns);  // the rest is the first row's, checked
       }
-      non_finite |= has_non_finite(r, kColumns);
       ++row;
     }
     y[7] = th0 + y[0] * (t_end - t0);

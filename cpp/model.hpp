@@ -143,8 +143,7 @@ struct ModelData {
   void finalize();
 };
 
-// Clamp load and its time derivative [N, N/s].
-// F_n and dF_n/dt at a release travel fraction h and its rate dh/dtau (MODEL.md 4).
+// F_n and dF_n/dt [N, N/s] at a release travel fraction h and its rate dh/dtau (MODEL.md 4).
 inline void clamp_load_at_travel(const ModelData& m, double h, double dh, double& fn, double& dfn_dt) {
   fn = 0.0;
   dfn_dt = 0.0;
@@ -156,6 +155,7 @@ inline void clamp_load_at_travel(const ModelData& m, double h, double dh, double
   dfn_dt = m.max_clamp_load * dg * (m.plate_travel * dh * m.inv_release_time) * m.inv_cushion_travel;
 }
 
+// Clamp load and its time derivative at t [N, N/s].
 inline void clamp_load(const ModelData& m, double t, double& fn, double& dfn_dt) {
   fn = 0.0;
   dfn_dt = 0.0;

@@ -138,7 +138,6 @@ def _check_threads(threads: Any) -> int:
 def _override_values(base: ClutchParameters, overrides: Any) -> tuple[list[str], np.ndarray]:
     """The names and the (k, n) float64 values of the overrides, each checked as its field
     checks a single value (finite, sign, integer, bounds); ParameterError naming the field."""
-
     if not isinstance(overrides, dict):
         raise ParameterError("overrides", type(overrides).__name__,
                              "must be a dict of dotted parameter name -> 1-D array")
